@@ -1,10 +1,52 @@
-"""bsc_qp: blended human-robot shared control as a per-tick QP."""
+"""bsc_qp: blended human-robot shared control of mobile robots as a per-tick QP.
 
+The core (everything outside :mod:`bsc_qp.sim` and :mod:`bsc_qp.study`) needs
+only numpy and a QP backend; it imports no simulator, plotting or GUI.
+
+Typical use in a robot loop::
+
+    robot = DifferentialDrive.turtlebot2()
+    ctrl = BlendedQPController(robot, alpha=EnesBookAlpha(d0=15.0, delta0=3.0))
+    result = ctrl.step(pose=..., operator=Twist(v, w), autonomy=Twist(v, w),
+                       goal=(x, y), obstacles=points_in_robot_frame, dt=0.05)
+    send(result.command)
+"""
+
+from .arbitration import AlphaContext, AlphaLaw, ConstantAlpha, EnesBookAlpha, ObstacleDistanceAlpha
+from .backends import available_backends
+from .blend_qp import BlendedQPController, QPProblem
+from .controller import EMPTY_OBSTACLES, ControlResult, SharedController
 from .exceptions import BscQPError, ConfigurationError, InvalidInput, SolverFailure, UnknownBackend
-from .kinematics import DifferentialDrive, Omnidirectional, RobotModel
-from .types import Pose2D, Twist
+from .kinematics import DifferentialDrive, Omnidirectional, RobotModel, integrate_arc
+from .linear_blend import LinearBlendController
+from .tasks import (
+    AccelerationLimits,
+    BlendedPrimaryTask,
+    HeadingTask,
+    NonholonomicConstraint,
+    ObstacleBarrier,
+    OperatorFidelityTask,
+    SmoothnessTask,
+    Task,
+    TickContext,
+    VelocityLimits,
+)
+from .types import Pose2D, Twist, wrap_angle
+
+__version__ = "0.1.0"
 
 __all__ = [
+    "AlphaContext",
+    "AlphaLaw",
+    "ConstantAlpha",
+    "EnesBookAlpha",
+    "ObstacleDistanceAlpha",
+    "available_backends",
+    "BlendedQPController",
+    "QPProblem",
+    "EMPTY_OBSTACLES",
+    "ControlResult",
+    "SharedController",
     "BscQPError",
     "ConfigurationError",
     "InvalidInput",
@@ -13,6 +55,19 @@ __all__ = [
     "DifferentialDrive",
     "Omnidirectional",
     "RobotModel",
+    "integrate_arc",
+    "LinearBlendController",
+    "AccelerationLimits",
+    "BlendedPrimaryTask",
+    "HeadingTask",
+    "NonholonomicConstraint",
+    "ObstacleBarrier",
+    "OperatorFidelityTask",
+    "SmoothnessTask",
+    "Task",
+    "TickContext",
+    "VelocityLimits",
     "Pose2D",
     "Twist",
+    "wrap_angle",
 ]

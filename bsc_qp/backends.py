@@ -1,0 +1,242 @@
+"""QP backends: one small dense QP per tick, solved with as little glue as possible.
+
+All backends solve ``min 1/2 x'Px + q'x  s.t.  G x <= h,  A x = b`` and return
+``(x or None, status, solve_time_s)``. Shapes stay fixed across ticks, so the
+persistent backends set up once and only update data afterwards.
+
+* ``"daqp"`` (default): a persistent :class:`daqp.Model`, updated in place.
+  Dual active-set, exact to machine precision on these problems; DESIGN.md
+  measured ~5-7 us per solve on this machine.
+* ``"osqp"``: OSQP's own object with a dense sparsity pattern, ``update()`` of
+  the values, warm start, eps 1e-9 and solution polishing (so it agrees with
+  DAQP to ~1e-7; at its defaults OSQP is off by ~1e-2).
+* ``"qpsolvers:NAME"`` (or a bare NAME known to qpsolvers, e.g. ``"quadprog"``,
+  ``"clarabel"``): ``qpsolvers.solve_problem`` per call; slow, for comparison.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from .exceptions import UnknownBackend
+
+__all__ = ["QPBackend", "DaqpBackend", "OsqpBackend", "QpsolversBackend", "make_backend", "available_backends"]
+
+_BIG = 1.0e30  # DAQP's "no bound" value (its fval_bound default)
+
+
+class QPBackend:
+    """Interface of a QP backend."""
+
+    name: str = "base"
+
+    def solve(
+        self, P: np.ndarray, q: np.ndarray, G: np.ndarray, h: np.ndarray, A: np.ndarray, b: np.ndarray
+    ) -> tuple[np.ndarray | None, str, float]:
+        """Solve one QP; returns (x or None, status text, solver time [s])."""
+        raise NotImplementedError
+
+
+_DAQP_STATUS = {
+    1: "optimal",
+    2: "soft_optimal",
+    -1: "infeasible",
+    -2: "cycling",
+    -3: "unbounded",
+    -4: "iteration_limit",
+    -5: "nonconvex",
+    -6: "overdetermined_initial_active_set",
+}
+
+
+class DaqpBackend(QPBackend):
+    """Persistent DAQP model (set up once per shape, then ``update`` + ``solve``).
+
+    Args:
+        primal_tol: DAQP's primal feasibility tolerance (its default 1e-6 is
+            loosened here to 1e-10 so every row holds to 1e-9).
+    """
+
+    name = "daqp"
+
+    def __init__(self, primal_tol: float = 1e-10, **settings: Any) -> None:
+        import daqp
+
+        self._daqp = daqp
+        self._model: Any = None
+        self._shape: tuple[int, int, int] | None = None
+        self._settings = {"primal_tol": primal_tol, **settings}
+        self._Aall: np.ndarray | None = None
+        self._bu: np.ndarray | None = None
+        self._bl: np.ndarray | None = None
+        self._sense: np.ndarray | None = None
+
+    def solve(self, P, q, G, h, A, b):  # type: ignore[no-untyped-def]
+        n = P.shape[0]
+        me, mi = A.shape[0], G.shape[0]
+        shape = (n, me, mi)
+        if shape != self._shape:
+            self._Aall = np.zeros((me + mi, n))
+            self._bu = np.zeros(me + mi)
+            self._bl = np.full(me + mi, -_BIG)
+            self._sense = np.zeros(me + mi, dtype=np.int32)
+            self._sense[:me] = 5
+        Aall, bu, bl = self._Aall, self._bu, self._bl
+        assert Aall is not None and bu is not None and bl is not None
+        Aall[:me] = A
+        Aall[me:] = G
+        bu[:me] = b
+        bu[me:] = h
+        bl[:me] = b
+        t0 = time.perf_counter()
+        if shape != self._shape:
+            self._model = self._daqp.Model()
+            for key, val in self._settings.items():
+                self._model.settings[key] = val
+            # Model.settings returns a copy in some versions: set through the dict API below.
+            settings = self._model.settings
+            settings.update(self._settings)
+            self._model.settings = settings
+            flag = self._model.setup(P, q, Aall, bu, bl, self._sense.copy())
+            self._shape = shape
+            if isinstance(flag, tuple):
+                flag = flag[0]
+            if flag < 0:
+                self._shape = None
+                return None, f"setup_failed_{_DAQP_STATUS.get(int(flag), flag)}", time.perf_counter() - t0
+        else:
+            self._model.update(H=P, f=q, A=Aall, bupper=bu, blower=bl, sense=self._sense.copy())
+        x, _f, flag, _info = self._model.solve()
+        dt = time.perf_counter() - t0
+        status = _DAQP_STATUS.get(int(flag), f"daqp_exitflag_{int(flag)}")
+        if flag != 1:
+            self._shape = None  # rebuild the workspace next time
+            return None, status, dt
+        return np.asarray(x, dtype=float), status, dt
+
+
+class OsqpBackend(QPBackend):
+    """OSQP's own solver object, set up once, values updated each tick, warm started.
+
+    Args:
+        eps: Absolute and relative tolerance (1e-9: exact to ~1e-7 after polishing).
+        max_iter: Iteration cap.
+    """
+
+    name = "osqp"
+
+    def __init__(self, eps: float = 1e-9, max_iter: int = 20000, **settings: Any) -> None:
+        import osqp
+        import scipy.sparse as sp
+
+        self._osqp = osqp
+        self._sp = sp
+        self._solver: Any = None
+        self._shape: tuple[int, int, int] | None = None
+        self._settings = dict(
+            eps_abs=eps, eps_rel=eps, max_iter=max_iter, polishing=True, polish_refine_iter=10, verbose=False
+        )
+        self._settings.update(settings)
+
+    def solve(self, P, q, G, h, A, b):  # type: ignore[no-untyped-def]
+        n = P.shape[0]
+        me, mi = A.shape[0], G.shape[0]
+        shape = (n, me, mi)
+        M = np.vstack((A, G))
+        lo = np.concatenate((b, np.full(mi, -np.inf)))
+        up = np.concatenate((b, h))
+        t0 = time.perf_counter()
+        if shape != self._shape:
+            sp = self._sp
+            iu = np.triu_indices(n)
+            # column-major order of the upper triangle, as CSC stores it
+            order = np.lexsort((iu[0], iu[1]))
+            self._pr, self._pc = iu[0][order], iu[1][order]
+            Pm = sp.csc_matrix((P[self._pr, self._pc], (self._pr, self._pc)), shape=(n, n))
+            rr, cc = np.meshgrid(np.arange(me + mi), np.arange(n), indexing="ij")
+            self._ar, self._ac = rr.ravel(order="F"), cc.ravel(order="F")
+            Am = sp.csc_matrix((M[self._ar, self._ac], (self._ar, self._ac)), shape=(me + mi, n))
+            # keep explicit zeros in the pattern
+            Pm.data = P[self._pr, self._pc].copy()
+            Am.data = M[self._ar, self._ac].copy()
+            self._solver = self._osqp.OSQP()
+            self._solver.setup(Pm, q, Am, lo, up, **self._settings)
+            self._shape = shape
+        else:
+            self._solver.update(q=q, l=lo, u=up, Px=P[self._pr, self._pc], Ax=M[self._ar, self._ac])
+        res = self._solver.solve()
+        dt = time.perf_counter() - t0
+        status = str(res.info.status).lower().replace(" ", "_")
+        if res.info.status_val not in (1,) or res.x is None or not np.all(np.isfinite(res.x)):
+            self._shape = None
+            return None, status, dt
+        return np.asarray(res.x, dtype=float), status, dt
+
+
+class QpsolversBackend(QPBackend):
+    """Any solver installed for qpsolvers, through ``qpsolvers.solve_problem``."""
+
+    def __init__(self, solver: str, **options: Any) -> None:
+        import qpsolvers
+
+        self._qp = qpsolvers
+        self.solver = solver
+        self.name = f"qpsolvers:{solver}"
+        self._options = options
+
+    def solve(self, P, q, G, h, A, b):  # type: ignore[no-untyped-def]
+        problem = self._qp.Problem(P, q, G, h, A if A.shape[0] else None, b if A.shape[0] else None)
+        t0 = time.perf_counter()
+        try:
+            sol = self._qp.solve_problem(problem, solver=self.solver, **self._options)
+        except Exception as exc:  # a backend error must become a flagged fallback
+            return None, f"error: {exc!r}", time.perf_counter() - t0
+        dt = time.perf_counter() - t0
+        if not sol.found or sol.x is None:
+            return None, "not_found", dt
+        return np.asarray(sol.x, dtype=float), "optimal", dt
+
+
+def available_backends() -> list[str]:
+    """Backend names accepted by :func:`make_backend` on this installation."""
+    names: list[str] = []
+    try:
+        import daqp  # noqa: F401
+
+        names.append("daqp")
+    except ImportError:
+        pass
+    try:
+        import osqp  # noqa: F401
+        import scipy  # noqa: F401
+
+        names.append("osqp")
+    except ImportError:
+        pass
+    try:
+        import qpsolvers
+
+        names += [f"qpsolvers:{s}" for s in qpsolvers.available_solvers]
+    except ImportError:
+        pass
+    return names
+
+
+def make_backend(backend: str | QPBackend, **options: Any) -> QPBackend:
+    """Build a backend from its name (see the module docstring) or pass one through."""
+    if isinstance(backend, QPBackend):
+        return backend
+    if not isinstance(backend, str):
+        raise UnknownBackend(repr(backend), available_backends())
+    avail = available_backends()
+    if backend == "daqp" and "daqp" in avail:
+        return DaqpBackend(**options)
+    if backend == "osqp" and "osqp" in avail:
+        return OsqpBackend(**options)
+    name = backend.removeprefix("qpsolvers:")
+    if f"qpsolvers:{name}" in avail:
+        return QpsolversBackend(name, **options)
+    raise UnknownBackend(backend, avail)

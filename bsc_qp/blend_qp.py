@@ -1,0 +1,444 @@
+r"""BlendedQPController: the blend of operator and agent as the primary task of a per-tick QP.
+
+Each tick (see :mod:`bsc_qp.tasks` for the pieces):
+
+1. the alpha law gives the agent's authority :math:`\alpha`;
+2. the blended reference :math:`\xi_{ref} = (1-\alpha) J u_{op} + \alpha J u_{ag}`
+   becomes the primary task;
+3. primary task, secondary tasks, nonholonomic equality, speed / wheel-speed /
+   acceleration rows and obstacle barrier rows form one QP over
+   :math:`x = (\dot x, \dot y, \dot\theta, s)`;
+4. the backend solves it; the answer is mapped to actuator rates
+   :math:`u = K(\theta)\xi` and returned as a body :class:`~bsc_qp.types.Twist`.
+
+Priority between primary and secondary tasks:
+
+* ``priority="strict"`` (**default**): lexicographic. Stage 1 solves the
+  primary task (and the slack) alone; stage 2 optimises the secondary tasks
+  only inside the primary's optimal set, by parametrising
+  :math:`\xi = \xi^* + N z` with N the null space of the primary's weighted
+  rows and the equality rows. With a full-rank primary (all three weights
+  > 0) the optimal set is a single point and stage 2 is skipped. Default
+  because a weighted sum silently trades the blended command against the
+  secondaries ("priorities" that are not), and because with DAQP the extra
+  stage costs only a few microseconds.
+* ``priority="weighted"``: one QP with the sum of all task costs; the
+  secondaries' weights then set the trade-off directly (default secondary
+  weights are 1e-2 of the primary's, i.e. a ratio of 100).
+
+Failure policy: a backend failure, an infeasible QP or an answer that breaks
+the limits gives the braking command (within the acceleration limits), flagged
+with ``fallback=True`` and the backend's status. Never NaN, never beyond limits.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from .arbitration import AlphaLaw
+from .backends import QPBackend, make_backend
+from .controller import ControlResult, SharedController, _BadInput
+from .exceptions import ConfigurationError, InvalidInput, SolverFailure
+from .kinematics import RobotModel
+from .tasks import (
+    N_X,
+    AccelerationLimits,
+    BlendedPrimaryTask,
+    NonholonomicConstraint,
+    ObstacleBarrier,
+    OperatorFidelityTask,
+    SmoothnessTask,
+    Task,
+    TickContext,
+    VelocityLimits,
+)
+from .types import Pose2D, Twist
+
+__all__ = ["BlendedQPController", "QPProblem"]
+
+_REG = 1e-9  # Tikhonov term on the QP's Hessian so it is positive definite [cost]/[m/s]^2
+_ACTIVE_TOL = 1e-7  # a row is reported active when h - G x <= this
+
+
+@dataclass
+class QPProblem:
+    """One tick's QP: min 1/2 x'Px + q'x s.t. G x <= h, A x = b, x = (x_dot, y_dot, theta_dot, slack).
+
+    Attributes:
+        P, q, G, h, A, b: The QP data (dense numpy arrays).
+        ineq_labels: Name of each row of G.
+        eq_labels: Name of each row of A.
+        context: The tick's :class:`~bsc_qp.tasks.TickContext`.
+    """
+
+    P: np.ndarray
+    q: np.ndarray
+    G: np.ndarray
+    h: np.ndarray
+    A: np.ndarray
+    b: np.ndarray
+    ineq_labels: tuple[str, ...]
+    eq_labels: tuple[str, ...]
+    context: TickContext | None = field(default=None, repr=False)
+
+    def to_qpsolvers(self) -> Any:
+        """The same problem as a ``qpsolvers.Problem`` (e.g. to ``.save()`` or solve elsewhere)."""
+        import qpsolvers
+
+        return qpsolvers.Problem(self.P, self.q, self.G, self.h, self.A, self.b)
+
+    def save(self, path: str | Path) -> None:
+        """Write the QP data to a ``.npz`` file (labels included)."""
+        np.savez(
+            path,
+            P=self.P,
+            q=self.q,
+            G=self.G,
+            h=self.h,
+            A=self.A,
+            b=self.b,
+            ineq_labels=np.array(self.ineq_labels),
+            eq_labels=np.array(self.eq_labels),
+        )
+
+    @classmethod
+    def load(cls, path: str | Path) -> QPProblem:
+        """Read a problem written by :meth:`save`."""
+        with np.load(path) as d:
+            return cls(
+                d["P"], d["q"], d["G"], d["h"], d["A"], d["b"], tuple(d["ineq_labels"]), tuple(d["eq_labels"])
+            )
+
+    def max_violation(self, x: np.ndarray) -> float:
+        """Largest violation of any row at ``x`` (0 when feasible)."""
+        v = float(np.max(self.G @ x - self.h, initial=0.0))
+        if self.A.shape[0]:
+            v = max(v, float(np.max(np.abs(self.A @ x - self.b))))
+        return max(v, 0.0)
+
+    def objective(self, x: np.ndarray) -> float:
+        """1/2 x'Px + q'x."""
+        return 0.5 * float(x @ self.P @ x) + float(self.q @ x)
+
+
+class BlendedQPController(SharedController):
+    """Blended shared control as a per-tick QP.
+
+    Args:
+        robot: Kinematic model with limits (e.g. ``DifferentialDrive.turtlebot2()``).
+        alpha: Alpha law (agent authority), callable or constant; default
+            ``EnesBookAlpha()`` with the paper's constants.
+        primary: The primary task (default :class:`~bsc_qp.tasks.BlendedPrimaryTask`).
+        secondary: Secondary tasks (default operator fidelity and smoothness,
+            each at 1e-2 of the primary's weights).
+        priority: ``"strict"`` (default, lexicographic) or ``"weighted"``.
+        obstacle_barrier: Barrier rows, or None to ignore obstacles.
+        backend: ``"daqp"`` (default), ``"osqp"``, ``"qpsolvers:NAME"``, or a
+            :class:`~bsc_qp.backends.QPBackend` instance.
+        backend_options: Keyword settings passed to the backend's constructor.
+        **kwargs: ``strict``, ``operator_timeout_s``, ``autonomy_timeout_s``,
+            ``on_operator_loss`` (see :class:`~bsc_qp.controller.SharedController`).
+
+    Raises:
+        ConfigurationError: A bad parameter; :class:`~bsc_qp.exceptions.UnknownBackend`
+            for a backend that is unknown or not installed.
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        alpha: AlphaLaw | float | None = None,
+        *,
+        primary: BlendedPrimaryTask | None = None,
+        secondary: Sequence[Task] | None = None,
+        priority: Literal["strict", "weighted"] = "strict",
+        obstacle_barrier: ObstacleBarrier | None = ObstacleBarrier(),
+        backend: str | QPBackend = "daqp",
+        backend_options: dict[str, Any] | None = None,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(robot, alpha, **kwargs)
+        if priority not in ("strict", "weighted"):
+            raise ConfigurationError("priority", priority, "choose 'strict' or 'weighted'")
+        self.priority = priority
+        self.primary = primary if primary is not None else BlendedPrimaryTask()
+        if secondary is None:
+            secondary = (OperatorFidelityTask((1e-2, 1e-2, 5e-3)), SmoothnessTask(1e-2))
+        self.secondary = tuple(secondary)
+        for t in self.secondary:
+            if not isinstance(t, Task):
+                raise ConfigurationError("secondary", t, "expected Task instances")
+        if obstacle_barrier is not None and not isinstance(obstacle_barrier, ObstacleBarrier):
+            raise ConfigurationError("obstacle_barrier", obstacle_barrier, "expected an ObstacleBarrier or None")
+        self.obstacle_barrier = obstacle_barrier
+        self.backend_name = backend if isinstance(backend, str) else backend.name
+        self._backend = make_backend(backend, **(backend_options or {}))
+        self._backend2 = make_backend(backend, **(backend_options or {})) if isinstance(backend, str) else backend
+        self._equalities = (NonholonomicConstraint(),)
+        self._inequalities: tuple[Any, ...] = (VelocityLimits(), AccelerationLimits())
+        if obstacle_barrier is not None:
+            self._inequalities += (obstacle_barrier,)
+        self._free = self.primary.weights == 0.0
+        self._needs_stage2 = priority == "strict" and bool(np.any(self._free)) and len(self.secondary) > 0
+        # one fixed-shape buffer set, reused every tick
+        me = robot.equality_rows(0.0)[0].shape[0]
+        mi = sum(self._rows_of(c) for c in self._inequalities)
+        self._P = np.zeros((N_X, N_X))
+        self._q = np.zeros(N_X)
+        self._G = np.zeros((mi, N_X))
+        self._h = np.zeros(mi)
+        self._A = np.zeros((me, N_X))
+        self._b = np.zeros(me)
+        self._ineq_labels: tuple[str, ...] = ()
+        self._eq_labels: tuple[str, ...] = ()
+        self.fail_next_solve = False  # test hook: the next solve reports a backend failure
+
+    def _rows_of(self, constraint: Any) -> int:
+        if isinstance(constraint, ObstacleBarrier):
+            return constraint.n_rows
+        if isinstance(constraint, VelocityLimits):
+            return self.robot.velocity_rows()[0].shape[0]
+        return 2 * self.robot.n_u
+
+    # ------------------------------------------------------------------ QP
+    def _context(
+        self,
+        pose: Pose2D,
+        operator: Twist,
+        autonomy: Twist,
+        goal: np.ndarray | None,
+        obstacles_in_robot: np.ndarray,
+        dt: float,
+        alpha: float,
+    ) -> TickContext:
+        robot = self.robot
+        J = robot.jacobian(pose.theta)
+        u_op = robot.twist_to_u(operator)
+        u_ag = robot.twist_to_u(autonomy)
+        xi_op = J @ u_op
+        xi_ag = J @ u_ag
+        return TickContext(
+            robot=robot,
+            pose=pose,
+            K=robot.actuator_map(pose.theta),
+            u_op=u_op,
+            u_ag=u_ag,
+            u_prev=robot.clamp_to_velocity_limits(self._u_prev),
+            xi_op=xi_op,
+            xi_ag=xi_ag,
+            xi_ref=(1.0 - alpha) * xi_op + alpha * xi_ag,
+            alpha=alpha,
+            dt=dt,
+            goal=goal,
+            obstacles_in_robot=obstacles_in_robot,
+        )
+
+    def _assemble(self, ctx: TickContext) -> None:
+        """Fill the preallocated P, q, G, h, A, b of stage 1."""
+        P, q = self._P, self._q
+        P.fill(0.0)
+        H, c = self.primary.compute_qp_objective(ctx)
+        P[:3, :3] = H
+        q[:3] = c
+        if self.priority == "weighted":
+            for task in self.secondary:
+                H, c = task.compute_qp_objective(ctx)
+                P[:3, :3] += H
+                q[:3] += c
+        P[0, 0] += _REG
+        P[1, 1] += _REG
+        P[2, 2] += _REG
+        barrier = self.obstacle_barrier
+        P[3, 3] = barrier.slack_quadratic if barrier is not None else 1.0
+        q[3] = barrier.slack_linear if barrier is not None else 0.0
+        row = 0
+        labels: list[str] = []
+        for con in self._inequalities:
+            G, h, lab = con.compute_qp_inequalities(ctx)
+            k = G.shape[0]
+            self._G[row : row + k] = G
+            self._h[row : row + k] = h
+            labels.extend(lab)
+            row += k
+        if len(labels) != len(self._ineq_labels):
+            self._ineq_labels = tuple(labels)
+        else:
+            self._ineq_labels = tuple(labels)
+        row = 0
+        eq_labels: list[str] = []
+        for con in self._equalities:
+            A, b, lab = con.compute_qp_equalities(ctx)
+            k = A.shape[0]
+            self._A[row : row + k] = A
+            self._b[row : row + k] = b
+            eq_labels.extend(lab)
+            row += k
+        self._eq_labels = tuple(eq_labels)
+
+    def build_qp(
+        self,
+        pose: Pose2D,
+        operator: Twist,
+        autonomy: Twist,
+        goal: tuple[float, float] | np.ndarray | None,
+        obstacles: np.ndarray | None,
+        dt: float,
+        alpha: float | None = None,
+    ) -> QPProblem:
+        """The stage-1 QP this controller would solve for these inputs (copies; state unchanged).
+
+        Args:
+            pose, operator, autonomy, goal, obstacles, dt: As for :meth:`step`.
+            alpha: Agent authority to use; by default the alpha law's value.
+
+        Returns:
+            The :class:`QPProblem` (with its :class:`~bsc_qp.tasks.TickContext`).
+
+        Raises:
+            InvalidInput: On malformed input (``build_qp`` never falls back).
+        """
+        try:
+            pose, op, ag, g, obs, dtf, _, _ = self._check(pose, operator, autonomy, goal, obstacles, dt, 0.0, 0.0)
+        except _BadInput as bad:
+            raise InvalidInput(bad.field, bad.value, bad.problem) from None
+        if op is None or ag is None:
+            raise InvalidInput("operator" if op is None else "autonomy", None, "build_qp needs both commands")
+        if alpha is None:
+            from .arbitration import AlphaContext, clip_alpha
+
+            d = math.hypot(g[0] - pose.x, g[1] - pose.y) if g is not None else math.inf
+            alpha = clip_alpha(float(self.alpha_law(AlphaContext(d, op, ag, self._clearance(obs), dtf))))
+        ctx = self._context(pose, op, ag, g, obs, dtf, float(alpha))
+        self._assemble(ctx)
+        return QPProblem(
+            self._P.copy(),
+            self._q.copy(),
+            self._G.copy(),
+            self._h.copy(),
+            self._A.copy(),
+            self._b.copy(),
+            self._ineq_labels,
+            self._eq_labels,
+            ctx,
+        )
+
+    def solve_problem(self, problem: QPProblem, raise_on_failure: bool = False) -> tuple[np.ndarray | None, str]:
+        """Solve a :class:`QPProblem` with this controller's backend (stage 1 only).
+
+        Raises:
+            SolverFailure: When ``raise_on_failure`` and the backend gives no answer.
+        """
+        x, status, _ = self._backend.solve(problem.P, problem.q, problem.G, problem.h, problem.A, problem.b)
+        if x is None and raise_on_failure:
+            raise SolverFailure(status, problem)
+        return x, status
+
+    def _stage2(self, ctx: TickContext, x1: np.ndarray) -> tuple[np.ndarray, str, float]:
+        """Secondary tasks inside the primary's optimal set: xi = xi* + N z, slack fixed."""
+        rows = [np.eye(3)[i] for i in range(3) if not self._free[i]]
+        if self._A.shape[0]:
+            rows.extend(self._A[:, :3])
+        F = np.array(rows)
+        _, sv, vt = np.linalg.svd(F)
+        rank = int(np.sum(sv > 1e-9))
+        N = vt[rank:].T  # (3, k) null space
+        k = N.shape[1]
+        if k == 0:
+            return x1, "stage2_skipped", 0.0
+        xi_star = x1[:3]
+        P = np.zeros((k, k))
+        q = np.zeros(k)
+        for task in self.secondary:
+            H, c = task.compute_qp_objective(ctx)
+            P += N.T @ H @ N
+            q += N.T @ (H @ xi_star + c)
+        P += _REG * np.eye(k)
+        G3 = self._G[:, :3]
+        G = G3 @ N
+        h = self._h - G3 @ xi_star - self._G[:, 3] * x1[3]
+        h = np.maximum(h, 0.0)  # z = 0 (the stage-1 answer) is feasible by construction
+        z, status, t = self._backend2.solve(P, q, G, h, np.zeros((0, k)), np.zeros(0))
+        if z is None:
+            return x1, f"stage2_{status}", t
+        x = x1.copy()
+        x[:3] = xi_star + N @ z
+        return x, status, t
+
+    def _compute(
+        self,
+        pose: Pose2D,
+        operator: Twist,
+        autonomy: Twist,
+        goal: np.ndarray | None,
+        obstacles_in_robot: np.ndarray,
+        dt: float,
+        alpha: float,
+    ) -> ControlResult:
+        robot = self.robot
+        ctx = self._context(pose, operator, autonomy, goal, obstacles_in_robot, dt, alpha)
+        self._assemble(ctx)
+        ref = robot.u_to_twist(ctx.K @ ctx.xi_ref)
+        if self.fail_next_solve:
+            self.fail_next_solve = False
+            x, status, t_solve = None, "injected_failure", 0.0
+        else:
+            x, status, t_solve = self._backend.solve(self._P, self._q, self._G, self._h, self._A, self._b)
+        stages = 1
+        if x is not None and self._needs_stage2:
+            x, status2, t2 = self._stage2(ctx, x)
+            t_solve += t2
+            stages = 2
+            if status2 not in ("optimal",):
+                status = f"{status}; {status2}"
+        if x is None or not np.all(np.isfinite(x)):
+            u = robot.brake(ctx.u_prev, dt)
+            return ControlResult(
+                command=robot.u_to_twist(u),
+                alpha=alpha,
+                fallback=True,
+                status="solver_failed",
+                reason=f"QP backend {self.backend_name!r}: {status}",
+                reference=ref,
+                solve_time_s=t_solve,
+                stage=stages,
+            )
+        u = ctx.K @ x[:3]
+        gap = self._h - self._G @ x
+        if not robot.is_within_limits(u, ctx.u_prev, dt, tol=1e-6) or (
+            self._A.shape[0] and float(np.max(np.abs(self._A @ x - self._b))) > 1e-6
+        ):
+            u = robot.brake(ctx.u_prev, dt)
+            return ControlResult(
+                command=robot.u_to_twist(u),
+                alpha=alpha,
+                fallback=True,
+                status="solver_inaccurate",
+                reason=f"QP backend {self.backend_name!r} answer breaks the limits ({status})",
+                reference=ref,
+                solve_time_s=t_solve,
+                stage=stages,
+            )
+        # remove round-off beyond the limits (no-op for a feasible answer)
+        u = robot.saturate(u, ctx.u_prev, dt)
+        labels = self._ineq_labels
+        active = tuple(labels[i] for i in np.flatnonzero(gap <= _ACTIVE_TOL) if labels[i] != "slack_nonneg")
+        slack = float(max(x[3], 0.0))
+        return ControlResult(
+            command=robot.u_to_twist(u),
+            alpha=alpha,
+            fallback=False,
+            status=status,
+            reason="obstacle barrier relaxed (slack > 0)" if slack > 1e-9 else None,
+            active=active,
+            reference=ref,
+            solve_time_s=t_solve,
+            slack=slack,
+            stage=stages,
+            extras={"x": x},
+        )

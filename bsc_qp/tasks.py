@@ -1,0 +1,359 @@
+r"""Tasks and constraints of the per-tick QP, each contributing pieces of one uniform shape.
+
+The decision variable is :math:`x = (\xi, s)` with :math:`\xi = (\dot x,
+\dot y, \dot\theta)` the world-frame task twist and :math:`s \ge 0` the slack
+of the obstacle barrier rows. The QP of one tick is
+
+.. math::
+    \min_x \tfrac12 x^T P x + q^T x \quad \text{s.t.}\quad G x \le h,\ A x = b.
+
+* A **task** has ``compute_error(ctx, xi)`` and ``compute_qp_objective(ctx) ->
+  (H, c)`` over :math:`\xi` (3 x 3 and 3), i.e. the cost
+  :math:`\tfrac12 \xi^T H \xi + c^T \xi` (up to a constant) of
+  :math:`\tfrac12 \|W^{1/2}(\xi - \xi_{ref})\|^2`. Weights are in
+  [cost] / [m/s]^2 for the linear components and [cost] / [rad/s]^2 for the yaw rate.
+* A **constraint** has ``compute_qp_inequalities(ctx) -> (G, h, labels)`` or
+  ``compute_qp_equalities(ctx) -> (A, b, labels)`` over :math:`x` (4 columns).
+  Only finite rows are ever emitted; a constraint with nothing to say emits
+  rows ``0 x <= 1`` so that the QP keeps a fixed shape (no re-allocation).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .exceptions import ConfigurationError
+from .kinematics import RobotModel
+from .types import Pose2D, wrap_angle
+
+__all__ = [
+    "TickContext",
+    "Task",
+    "BlendedPrimaryTask",
+    "OperatorFidelityTask",
+    "SmoothnessTask",
+    "HeadingTask",
+    "NonholonomicConstraint",
+    "VelocityLimits",
+    "AccelerationLimits",
+    "ObstacleBarrier",
+    "N_X",
+]
+
+#: number of QP variables: (x_dot, y_dot, theta_dot, slack)
+N_X = 4
+
+
+@dataclass(slots=True)
+class TickContext:
+    """Everything the tasks and constraints of one tick may read.
+
+    Attributes:
+        robot: The robot model.
+        pose: Pose estimate (odometry frame).
+        K: Actuator map K(theta), u = K xi, shape (n_u, 3).
+        u_op: Operator command as an actuator vector.
+        u_ag: Agent command as an actuator vector.
+        u_prev: Previous command (actuator vector), clamped into the speed limits.
+        xi_op: Operator command as a world task twist.
+        xi_ag: Agent command as a world task twist.
+        xi_ref: Blended primary reference (1 - alpha) xi_op + alpha xi_ag.
+        alpha: Agent authority in [0, 1].
+        dt: Control period [s].
+        goal: Goal (x, y) [m] in the pose's frame, or None.
+        obstacles_in_robot: Obstacle points (N, 2) [m] in the robot frame.
+    """
+
+    robot: RobotModel
+    pose: Pose2D
+    K: np.ndarray
+    u_op: np.ndarray
+    u_ag: np.ndarray
+    u_prev: np.ndarray
+    xi_op: np.ndarray
+    xi_ag: np.ndarray
+    xi_ref: np.ndarray
+    alpha: float
+    dt: float
+    goal: np.ndarray | None
+    obstacles_in_robot: np.ndarray
+    extras: dict = field(default_factory=dict)
+
+
+def _weights3(name: str, weights: tuple[float, float, float] | float) -> np.ndarray:
+    w = np.broadcast_to(np.asarray(weights, dtype=float), (3,)).copy()
+    if not np.all(np.isfinite(w)) or np.any(w < 0.0):
+        raise ConfigurationError(name, weights, "weights must be finite and >= 0")
+    return w
+
+
+class Task:
+    """Base of the quadratic tasks: cost 1/2 ||W^(1/2) (xi - xi_ref)||^2."""
+
+    weights: np.ndarray
+
+    def reference(self, ctx: TickContext) -> np.ndarray:
+        """The task-space reference xi_ref of this tick."""
+        raise NotImplementedError
+
+    def compute_error(self, ctx: TickContext, xi: np.ndarray) -> np.ndarray:
+        """Residual xi - xi_ref (3,) [m/s, m/s, rad/s]."""
+        return np.asarray(xi, dtype=float)[:3] - self.reference(ctx)
+
+    def compute_cost(self, ctx: TickContext, xi: np.ndarray) -> float:
+        """1/2 e^T W e for the residual e of ``xi``."""
+        e = self.compute_error(ctx, xi)
+        return 0.5 * float(e @ (self.weights * e))
+
+    def compute_qp_objective(self, ctx: TickContext) -> tuple[np.ndarray, np.ndarray]:
+        """(H, c) over xi with 1/2 xi^T H xi + c^T xi = cost + const."""
+        ref = self.reference(ctx)
+        return np.diag(self.weights), -self.weights * ref
+
+
+class BlendedPrimaryTask(Task):
+    r"""Primary task: track the blended reference :math:`(1-\alpha)\dot p_u + \alpha \dot p_a`.
+
+    Args:
+        weights: (w_x, w_y, w_theta) in [cost]/[m/s]^2 and [cost]/[rad/s]^2.
+            A zero weight leaves that component free (redundant) for the
+            secondary tasks: ``(1, 1, 0)`` is a 2-D position-rate task that
+            leaves the heading to a :class:`HeadingTask`.
+    """
+
+    def __init__(self, weights: tuple[float, float, float] | float = (1.0, 1.0, 0.5)) -> None:
+        self.weights = _weights3("weights", weights)
+        if not np.any(self.weights > 0):
+            raise ConfigurationError("weights", weights, "the primary task needs at least one weight > 0")
+
+    def reference(self, ctx: TickContext) -> np.ndarray:
+        return ctx.xi_ref
+
+
+class OperatorFidelityTask(Task):
+    """Secondary task: stay close to the operator's own command.
+
+    Args:
+        weights: (w_x, w_y, w_theta) [cost]/[m/s]^2, [cost]/[rad/s]^2.
+    """
+
+    def __init__(self, weights: tuple[float, float, float] | float = (1.0, 1.0, 0.5)) -> None:
+        self.weights = _weights3("weights", weights)
+
+    def reference(self, ctx: TickContext) -> np.ndarray:
+        return ctx.xi_op
+
+
+class SmoothnessTask(Task):
+    """Secondary task: small change from the previous command, in actuator space.
+
+    Cost 1/2 sum_k w_k (u_k - u_prev_k)^2 with u = K(theta) xi.
+
+    Args:
+        weight: w_k for every actuator component [cost]/[m/s]^2 or [cost]/[rad/s]^2.
+    """
+
+    def __init__(self, weight: float = 1.0) -> None:
+        if not (math.isfinite(weight) and weight >= 0):
+            raise ConfigurationError("weight", weight, "must be finite and >= 0")
+        self.weight = float(weight)
+        self.weights = np.full(3, self.weight)
+
+    def reference(self, ctx: TickContext) -> np.ndarray:
+        return ctx.robot.jacobian(ctx.pose.theta) @ ctx.u_prev
+
+    def compute_cost(self, ctx: TickContext, xi: np.ndarray) -> float:
+        du = ctx.K @ np.asarray(xi, dtype=float)[:3] - ctx.u_prev
+        return 0.5 * self.weight * float(du @ du)
+
+    def compute_qp_objective(self, ctx: TickContext) -> tuple[np.ndarray, np.ndarray]:
+        K = ctx.K
+        return self.weight * (K.T @ K), -self.weight * (K.T @ ctx.u_prev)
+
+
+class HeadingTask(Task):
+    """Secondary task: turn toward a desired heading.
+
+    theta_dot_ref = gain * wrap(theta_des - theta), with theta_des the
+    direction of travel of the blended reference (``mode="travel"``; no turn
+    when it is slower than 1 mm/s) or the bearing of the goal (``mode="goal"``).
+    This is what a redundant (:class:`~bsc_qp.kinematics.Omnidirectional`)
+    base does with its free heading under a 2-D primary task.
+
+    Args:
+        mode: ``"travel"`` or ``"goal"``.
+        gain: Proportional gain [1/s].
+        weight: [cost]/[rad/s]^2.
+    """
+
+    def __init__(self, mode: str = "travel", gain: float = 2.0, weight: float = 1.0) -> None:
+        if mode not in ("travel", "goal"):
+            raise ConfigurationError("mode", mode, "choose 'travel' or 'goal'")
+        if not (math.isfinite(gain) and gain > 0):
+            raise ConfigurationError("gain", gain, "must be finite and > 0")
+        if not (math.isfinite(weight) and weight >= 0):
+            raise ConfigurationError("weight", weight, "must be finite and >= 0")
+        self.mode = mode
+        self.gain = float(gain)
+        self.weights = np.array([0.0, 0.0, float(weight)])
+
+    def desired_heading(self, ctx: TickContext) -> float:
+        """theta_des [rad] for this tick."""
+        th = ctx.pose.theta
+        if self.mode == "goal":
+            if ctx.goal is None:
+                return th
+            dx, dy = ctx.goal[0] - ctx.pose.x, ctx.goal[1] - ctx.pose.y
+            return th if math.hypot(dx, dy) < 1e-6 else math.atan2(dy, dx)
+        vx, vy = ctx.xi_ref[0], ctx.xi_ref[1]
+        return th if math.hypot(vx, vy) < 1e-3 else math.atan2(vy, vx)
+
+    def reference(self, ctx: TickContext) -> np.ndarray:
+        ref = ctx.xi_ref.copy()
+        ref[2] = self.gain * wrap_angle(self.desired_heading(ctx) - ctx.pose.theta)
+        return ref
+
+
+# ----------------------------------------------------------------- constraints
+class NonholonomicConstraint:
+    """Equality rows A(theta) xi = 0 of the robot model (none for a holonomic base)."""
+
+    def compute_qp_equalities(self, ctx: TickContext) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
+        A3, b = ctx.robot.equality_rows(ctx.pose.theta)
+        A = np.zeros((A3.shape[0], N_X))
+        A[:, :3] = A3
+        return A, b, tuple(f"nonholonomic_{i}" for i in range(A3.shape[0]))
+
+
+class VelocityLimits:
+    """Speed and wheel-speed rows of the model, G_u K(theta) xi <= h_u."""
+
+    def compute_qp_inequalities(self, ctx: TickContext) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
+        Gu, hu, labels = ctx.robot.velocity_rows()
+        G = np.zeros((Gu.shape[0], N_X))
+        G[:, :3] = Gu @ ctx.K
+        return G, hu.copy(), labels
+
+
+class AccelerationLimits:
+    """Rows |K(theta) xi - u_prev| <= a_max dt."""
+
+    def compute_qp_inequalities(self, ctx: TickContext) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
+        Gu, hu, labels = ctx.robot.acceleration_rows(ctx.u_prev, ctx.dt)
+        G = np.zeros((Gu.shape[0], N_X))
+        G[:, :3] = Gu @ ctx.K
+        return G, hu, labels
+
+
+class ObstacleBarrier:
+    r"""Discrete-time control-barrier half-planes from obstacle points in the robot frame.
+
+    For an obstacle point :math:`p_i` (robot frame) the barrier is the gap
+    :math:`h_i = \|p_i\| - r - \delta` between the footprint (radius r) plus
+    the safety distance :math:`\delta` and the point. Asking
+    :math:`h_i(k+1) \ge (1-\gamma) h_i(k)` with the one-tick straight-line
+    motion :math:`\Delta = dt\, v_b` of the footprint's centre, and using
+    :math:`\|p - \Delta\| \ge n^T (p - \Delta)` (:math:`n = p/\|p\|`, which
+    makes the row conservative), gives the linear row
+
+    .. math:: (R(\theta) n_i)^T (\dot x, \dot y) - s \le \gamma\, h_i / dt,
+
+    with :math:`\gamma = \min(1, \lambda\, dt)` for the decay rate
+    :math:`\lambda` and one shared slack :math:`s \ge 0`, penalised by
+    ``slack_linear`` s + 1/2 ``slack_quadratic`` s^2, so a tight scene still has
+    a defined answer (the exact-penalty linear term keeps :math:`s = 0`
+    whenever the rows can hold together with the hard limits).
+
+    Rotation does not move a circular footprint centred on the rotation axis,
+    so the yaw rate does not enter. To keep a fixed QP shape, at most
+    ``max_points`` rows are emitted: the nearest point in each of
+    ``max_points`` equal angular sectors, among points whose gap is below
+    ``influence_m``; unused rows are ``0 x <= 1``.
+
+    Args:
+        safety_distance_m: delta [m], kept between footprint and obstacles.
+        decay_rate_per_s: lambda [1/s]; larger lets the robot approach faster.
+        max_points: Number of barrier rows (sectors).
+        influence_m: Points whose gap exceeds this [m] emit no row.
+        slack_linear: Linear slack penalty [cost]/[m/s].
+        slack_quadratic: Quadratic slack penalty [cost]/[m/s]^2.
+    """
+
+    def __init__(
+        self,
+        safety_distance_m: float = 0.05,
+        decay_rate_per_s: float = 4.0,
+        max_points: int = 16,
+        influence_m: float = 1.5,
+        slack_linear: float = 1.0e3,
+        slack_quadratic: float = 1.0e2,
+    ) -> None:
+        for name, val in (
+            ("safety_distance_m", safety_distance_m),
+            ("influence_m", influence_m),
+        ):
+            if not (math.isfinite(val) and val >= 0):
+                raise ConfigurationError(name, val, "must be finite and >= 0")
+        for name, val in (
+            ("decay_rate_per_s", decay_rate_per_s),
+            ("slack_linear", slack_linear),
+            ("slack_quadratic", slack_quadratic),
+        ):
+            if not (math.isfinite(val) and val > 0):
+                raise ConfigurationError(name, val, "must be finite and > 0")
+        if not (isinstance(max_points, int) and max_points >= 1):
+            raise ConfigurationError("max_points", max_points, "must be an int >= 1")
+        self.safety_distance_m = float(safety_distance_m)
+        self.decay_rate_per_s = float(decay_rate_per_s)
+        self.max_points = max_points
+        self.influence_m = float(influence_m)
+        self.slack_linear = float(slack_linear)
+        self.slack_quadratic = float(slack_quadratic)
+        self._labels = tuple(f"obstacle_{k}" for k in range(max_points)) + ("slack_nonneg",)
+
+    @property
+    def n_rows(self) -> int:
+        """Rows emitted per tick (barrier rows plus the slack's sign row)."""
+        return self.max_points + 1
+
+    def select_points(self, obstacles_in_robot: np.ndarray, radius: float) -> np.ndarray:
+        """Points that get a row: nearest per angular sector within the influence range, (M, 2)."""
+        pts = obstacles_in_robot
+        if pts.shape[0] == 0:
+            return pts
+        dist = np.sqrt(np.einsum("ij,ij->i", pts, pts))
+        keep = (dist > 1e-9) & (dist - radius - self.safety_distance_m <= self.influence_m)
+        if not np.any(keep):
+            return pts[:0]
+        pts, dist = pts[keep], dist[keep]
+        if pts.shape[0] <= self.max_points:
+            return pts[np.argsort(dist, kind="stable")]
+        ang = np.arctan2(pts[:, 1], pts[:, 0])
+        sector = np.minimum(((ang + math.pi) * (self.max_points / (2.0 * math.pi))).astype(np.int64), self.max_points - 1)
+        order = np.lexsort((dist, sector))
+        _, first = np.unique(sector[order], return_index=True)
+        chosen = order[first]
+        return pts[chosen[np.argsort(dist[chosen], kind="stable")]]
+
+    def compute_qp_inequalities(self, ctx: TickContext) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
+        m = self.max_points
+        G = np.zeros((m + 1, N_X))
+        h = np.ones(m + 1)
+        pts = self.select_points(ctx.obstacles_in_robot, ctx.robot.radius)
+        k = pts.shape[0]
+        ctx.extras["barrier_points"] = pts
+        if k:
+            dist = np.sqrt(np.einsum("ij,ij->i", pts, pts))
+            n = pts / dist[:, None]
+            c, s = math.cos(ctx.pose.theta), math.sin(ctx.pose.theta)
+            G[:k, 0] = c * n[:, 0] - s * n[:, 1]
+            G[:k, 1] = s * n[:, 0] + c * n[:, 1]
+            G[:k, 3] = -1.0
+            gamma = min(1.0, self.decay_rate_per_s * ctx.dt)
+            h[:k] = gamma * (dist - ctx.robot.radius - self.safety_distance_m) / ctx.dt
+        G[m, 3] = -1.0
+        h[m] = 0.0
+        return G, h, self._labels
