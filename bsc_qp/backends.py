@@ -8,8 +8,8 @@ persistent backends set up once and only update data afterwards.
   Dual active-set, exact to machine precision on these problems; DESIGN.md
   measured ~5-7 us per solve on this machine.
 * ``"osqp"``: OSQP's own object with a dense sparsity pattern, ``update()`` of
-  the values, warm start, eps 1e-9 and solution polishing (so it agrees with
-  DAQP to ~1e-7; at its defaults OSQP is off by ~1e-2).
+  the values, warm start, eps 1e-7 and solution polishing (so it agrees with
+  DAQP to ~1e-8; at its defaults OSQP is off by ~1e-2).
 * ``"qpsolvers:NAME"`` (or a bare NAME known to qpsolvers, e.g. ``"quadprog"``,
   ``"clarabel"``): ``qpsolvers.solve_problem`` per call; slow, for comparison.
 """
@@ -94,13 +94,9 @@ class DaqpBackend(QPBackend):
         t0 = time.perf_counter()
         if shape != self._shape:
             self._model = self._daqp.Model()
-            for key, val in self._settings.items():
-                self._model.settings[key] = val
-            # Model.settings returns a copy in some versions: set through the dict API below.
-            settings = self._model.settings
-            settings.update(self._settings)
-            self._model.settings = settings
             flag = self._model.setup(P, q, Aall, bu, bl, self._sense.copy())
+            # ``Model.settings`` returns a copy: assign a dict to change it
+            self._model.settings = dict(self._settings)
             self._shape = shape
             if isinstance(flag, tuple):
                 flag = flag[0]
@@ -122,13 +118,13 @@ class OsqpBackend(QPBackend):
     """OSQP's own solver object, set up once, values updated each tick, warm started.
 
     Args:
-        eps: Absolute and relative tolerance (1e-9: exact to ~1e-7 after polishing).
+        eps: Absolute and relative tolerance; with polishing the answer is exact to ~1e-9.
         max_iter: Iteration cap.
     """
 
     name = "osqp"
 
-    def __init__(self, eps: float = 1e-9, max_iter: int = 20000, **settings: Any) -> None:
+    def __init__(self, eps: float = 1e-7, max_iter: int = 50000, **settings: Any) -> None:
         import osqp
         import scipy.sparse as sp
 

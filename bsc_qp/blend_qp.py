@@ -138,7 +138,7 @@ class BlendedQPController(SharedController):
         secondary: Secondary tasks (default operator fidelity and smoothness,
             each at 1e-2 of the primary's weights).
         priority: ``"strict"`` (default, lexicographic) or ``"weighted"``.
-        obstacle_barrier: Barrier rows, or None to ignore obstacles.
+        obstacle_barrier: Barrier rows (default ``ObstacleBarrier()``), or None to ignore obstacles.
         backend: ``"daqp"`` (default), ``"osqp"``, ``"qpsolvers:NAME"``, or a
             :class:`~bsc_qp.backends.QPBackend` instance.
         backend_options: Keyword settings passed to the backend's constructor.
@@ -158,7 +158,7 @@ class BlendedQPController(SharedController):
         primary: BlendedPrimaryTask | None = None,
         secondary: Sequence[Task] | None = None,
         priority: Literal["strict", "weighted"] = "strict",
-        obstacle_barrier: ObstacleBarrier | None = ObstacleBarrier(),
+        obstacle_barrier: ObstacleBarrier | None | Literal["default"] = "default",
         backend: str | QPBackend = "daqp",
         backend_options: dict[str, Any] | None = None,
         **kwargs: Any,
@@ -174,6 +174,8 @@ class BlendedQPController(SharedController):
         for t in self.secondary:
             if not isinstance(t, Task):
                 raise ConfigurationError("secondary", t, "expected Task instances")
+        if isinstance(obstacle_barrier, str) and obstacle_barrier == "default":
+            obstacle_barrier = ObstacleBarrier()
         if obstacle_barrier is not None and not isinstance(obstacle_barrier, ObstacleBarrier):
             raise ConfigurationError("obstacle_barrier", obstacle_barrier, "expected an ObstacleBarrier or None")
         self.obstacle_barrier = obstacle_barrier
@@ -363,7 +365,10 @@ class BlendedQPController(SharedController):
         G = G3 @ N
         h = self._h - G3 @ xi_star - self._G[:, 3] * x1[3]
         h = np.maximum(h, 0.0)  # z = 0 (the stage-1 answer) is feasible by construction
-        z, status, t = self._backend2.solve(P, q, G, h, np.zeros((0, k)), np.zeros(0))
+        try:
+            z, status, t = self._backend2.solve(P, q, G, h, np.zeros((0, k)), np.zeros(0))
+        except Exception as exc:  # keep the stage-1 answer
+            z, status, t = None, f"raised {exc!r}", 0.0
         if z is None:
             return x1, f"stage2_{status}", t
         x = x1.copy()
@@ -388,7 +393,10 @@ class BlendedQPController(SharedController):
             self.fail_next_solve = False
             x, status, t_solve = None, "injected_failure", 0.0
         else:
-            x, status, t_solve = self._backend.solve(self._P, self._q, self._G, self._h, self._A, self._b)
+            try:
+                x, status, t_solve = self._backend.solve(self._P, self._q, self._G, self._h, self._A, self._b)
+            except Exception as exc:  # a backend bug must not stop the robot loop
+                x, status, t_solve = None, f"backend raised {exc!r}", 0.0
         stages = 1
         if x is not None and self._needs_stage2:
             x, status2, t2 = self._stage2(ctx, x)

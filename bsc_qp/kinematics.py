@@ -30,6 +30,9 @@ from .types import Pose2D, Twist
 
 __all__ = ["RobotModel", "DifferentialDrive", "Omnidirectional", "integrate_arc"]
 
+#: Violations below this [m/s or rad/s] are round-off, not a breach of a limit.
+_ROUND_OFF = 1e-12
+
 
 def _positive(name: str, value: float) -> None:
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
@@ -177,7 +180,10 @@ class RobotModel:
         desired command is clipped to the intersection of the speed box and the
         acceleration box around it, then pulled back along the segment toward
         the previous command until the wheel-speed rows hold. Every point of
-        that segment lies in both boxes, so the answer satisfies all rows.
+        that segment lies in both boxes, so the answer satisfies all rows
+        (to 1e-12: smaller excesses are round-off and left alone, because
+        pulling back from them along a segment that runs inside the same face
+        would move the command far for nothing).
 
         Args:
             u: Desired actuator vector.
@@ -195,7 +201,7 @@ class RobotModel:
         target = np.clip(np.where(np.isfinite(u), u, prev), lo, hi)
         G, h, _ = self.velocity_rows()
         g_t = G @ target
-        if np.all(g_t <= h):
+        if np.all(g_t <= h + _ROUND_OFF):
             return target
         g_p = G @ prev
         # largest t in [0, 1] with G (prev + t (target - prev)) <= h

@@ -276,6 +276,12 @@ class ObstacleBarrier:
     Args:
         safety_distance_m: delta [m], kept between footprint and obstacles.
         decay_rate_per_s: lambda [1/s]; larger lets the robot approach faster.
+            None (default) picks ``0.9 * max_linear_accel / max_linear`` of the
+            robot: along the barrier's profile v = lambda h the needed
+            deceleration is lambda v, so this is the fastest rate that the
+            acceleration limit can follow from top speed (10 % margin). A larger
+            rate makes the hard acceleration rows win over the barrier and the
+            slack absorb the difference.
         max_points: Number of barrier rows (sectors).
         influence_m: Points whose gap exceeds this [m] emit no row.
         slack_linear: Linear slack penalty [cost]/[m/s].
@@ -285,7 +291,7 @@ class ObstacleBarrier:
     def __init__(
         self,
         safety_distance_m: float = 0.05,
-        decay_rate_per_s: float = 4.0,
+        decay_rate_per_s: float | None = None,
         max_points: int = 16,
         influence_m: float = 1.5,
         slack_linear: float = 1.0e3,
@@ -297,8 +303,9 @@ class ObstacleBarrier:
         ):
             if not (math.isfinite(val) and val >= 0):
                 raise ConfigurationError(name, val, "must be finite and >= 0")
+        if decay_rate_per_s is not None and not (math.isfinite(decay_rate_per_s) and decay_rate_per_s > 0):
+            raise ConfigurationError("decay_rate_per_s", decay_rate_per_s, "must be finite and > 0, or None (auto)")
         for name, val in (
-            ("decay_rate_per_s", decay_rate_per_s),
             ("slack_linear", slack_linear),
             ("slack_quadratic", slack_quadratic),
         ):
@@ -307,12 +314,18 @@ class ObstacleBarrier:
         if not (isinstance(max_points, int) and max_points >= 1):
             raise ConfigurationError("max_points", max_points, "must be an int >= 1")
         self.safety_distance_m = float(safety_distance_m)
-        self.decay_rate_per_s = float(decay_rate_per_s)
+        self.decay_rate_per_s = None if decay_rate_per_s is None else float(decay_rate_per_s)
         self.max_points = max_points
         self.influence_m = float(influence_m)
         self.slack_linear = float(slack_linear)
         self.slack_quadratic = float(slack_quadratic)
         self._labels = tuple(f"obstacle_{k}" for k in range(max_points)) + ("slack_nonneg",)
+
+    def decay_rate(self, robot: RobotModel) -> float:
+        """lambda [1/s] used with this robot."""
+        if self.decay_rate_per_s is not None:
+            return self.decay_rate_per_s
+        return 0.9 * robot.max_linear_accel / robot.max_linear
 
     @property
     def n_rows(self) -> int:
@@ -332,7 +345,8 @@ class ObstacleBarrier:
         if pts.shape[0] <= self.max_points:
             return pts[np.argsort(dist, kind="stable")]
         ang = np.arctan2(pts[:, 1], pts[:, 0])
-        sector = np.minimum(((ang + math.pi) * (self.max_points / (2.0 * math.pi))).astype(np.int64), self.max_points - 1)
+        scale = self.max_points / (2.0 * math.pi)
+        sector = np.minimum(((ang + math.pi) * scale).astype(np.int64), self.max_points - 1)
         order = np.lexsort((dist, sector))
         _, first = np.unique(sector[order], return_index=True)
         chosen = order[first]
@@ -352,7 +366,7 @@ class ObstacleBarrier:
             G[:k, 0] = c * n[:, 0] - s * n[:, 1]
             G[:k, 1] = s * n[:, 0] + c * n[:, 1]
             G[:k, 3] = -1.0
-            gamma = min(1.0, self.decay_rate_per_s * ctx.dt)
+            gamma = min(1.0, self.decay_rate(ctx.robot) * ctx.dt)
             h[:k] = gamma * (dist - ctx.robot.radius - self.safety_distance_m) / ctx.dt
         G[m, 3] = -1.0
         h[m] = 0.0

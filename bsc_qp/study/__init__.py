@@ -1,0 +1,55 @@
+"""The paper's simulated user studies: planning, resumable execution, statistics, reports.
+
+Quick use::
+
+    from bsc_qp.study import run_study
+    run_study("validation", "results/validation", controllers=("qp", "linear"), jobs=2)
+
+See :mod:`bsc_qp.study.design` for the studies, :mod:`bsc_qp.study.runner` for execution
+and storage guarantees, :mod:`bsc_qp.study.stats` for the tests, and
+:mod:`bsc_qp.study.report` for the outputs. Heavy dependencies (scipy, matplotlib, tqdm,
+the simulator) are imported lazily.
+"""
+
+from .design import (
+    BSC_CONTROLLERS,
+    VALIDATION_CONDITIONS,
+    Condition,
+    RunSpec,
+    derive_seed,
+    dynamic_conditions,
+    parse_controllers,
+    plan_dynamic,
+    plan_validation,
+)
+from .report import build_summary, write_report
+from .runner import STUDIES, execute_runs, run_one, run_study
+from .stats import PAPER_HYPOTHESES, PairedResult, controller_comparisons, paired_test, paper_hypotheses, rank_biserial
+from .store import COLUMNS, METRIC_KEYS, read_rows
+
+__all__ = [
+    "BSC_CONTROLLERS",
+    "COLUMNS",
+    "Condition",
+    "METRIC_KEYS",
+    "PAPER_HYPOTHESES",
+    "PairedResult",
+    "RunSpec",
+    "STUDIES",
+    "VALIDATION_CONDITIONS",
+    "build_summary",
+    "controller_comparisons",
+    "derive_seed",
+    "dynamic_conditions",
+    "execute_runs",
+    "paired_test",
+    "paper_hypotheses",
+    "parse_controllers",
+    "plan_dynamic",
+    "plan_validation",
+    "rank_biserial",
+    "read_rows",
+    "run_one",
+    "run_study",
+    "write_report",
+]

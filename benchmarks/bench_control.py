@@ -1,0 +1,251 @@
+"""Control benchmark: delay x drift x scenario x controller grid in the simulator.
+
+Grid: input delay {0, 0.5, 1, 2} s (paper Table I plus none) x odometry drift
+{0, 0.1, 0.3, 0.5} rad/s (paper Table I plus none) x scenarios (doorway,
+construction, lab) x controllers (qp, linear, linear-angular, manual), N seeds
+each. Seed i uses simulated operator i of ``sample_operators(N, seed)``; the
+episode seed derives from (scenario, base seed, i, cell), not from the
+controller, so controllers are compared on identical episodes.
+
+Reuses the study machinery (:func:`bsc_qp.study.runner.execute_runs`): parallel,
+resumable (``--runs-dir``), a raising episode is recorded, not fatal.
+
+Writes ``benchmarks/results/control.md`` (Markdown tables), ``control.json`` and
+``control_box.png``.
+
+Usage::
+
+    python benchmarks/bench_control.py --seeds 3 --jobs 2
+    python benchmarks/bench_control.py --seeds 1 --scenarios doorway --controllers qp,manual   # quick look
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bsc_qp.study.design import Condition, RunSpec, derive_seed
+from bsc_qp.study.runner import execute_runs
+from bsc_qp.study.store import read_rows, write_bytes_atomic, write_json_atomic
+
+DELAYS_S = (0.0, 0.5, 1.0, 2.0)
+DRIFTS_RAD_PER_S = (0.0, 0.1, 0.3, 0.5)
+SCENARIOS = ("doorway", "construction", "lab")
+CONTROLLERS = ("qp", "linear", "linear-angular", "manual")
+METRICS = ("success", "collisions", "robot_at_fault_collisions", "time_s", "distance_m", "min_clearance_m")
+
+
+def plan(scenarios, controllers, n_seeds: int, seed: int, delays, drifts) -> list[RunSpec]:
+    """All runs of the grid."""
+    from bsc_qp.sim.operators import sample_operators
+
+    ops = list(sample_operators(n_seeds, seed))
+    specs = []
+    for sc in scenarios:
+        for delay in delays:
+            for drift in drifts:
+                cond = Condition(f"{sc}_d{delay:g}_r{drift:g}", delay_s=delay, drift_rad_per_s=drift)
+                for i in range(n_seeds):
+                    run_seed = derive_seed("bench_control", seed, i, cond.name)
+                    for ctrl in controllers:
+                        specs.append(RunSpec("bench_control", i, sc, cond, ctrl, run_seed, 0, ops[i]))
+    return specs
+
+
+def _agg(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    def vals(k: str) -> np.ndarray:
+        v = np.array([float(r[k]) for r in rows], dtype=float)
+        return v[np.isfinite(v)]
+
+    def med(k: str) -> float | None:
+        v = vals(k)
+        return float(np.median(v)) if v.size else None
+
+    def mean(k: str) -> float | None:
+        v = vals(k)
+        return float(v.mean()) if v.size else None
+
+    return {
+        "n": len(rows),
+        "errors": sum(1 for r in rows if r["error"]),
+        "success_rate": sum(1 for r in rows if r["success"]) / len(rows) if rows else None,
+        "collisions_mean": mean("collisions"),
+        "robot_at_fault_collisions_mean": mean("robot_at_fault_collisions"),
+        "time_s_median": med("time_s"),
+        "distance_m_median": med("distance_m"),
+        "min_clearance_m_median": med("min_clearance_m"),
+    }
+
+
+def _fmt(v: Any, f: str = ".2f") -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "-"
+    return format(v, f)
+
+
+def summarise(rows: list[dict[str, Any]], args: argparse.Namespace, wall_s: float) -> tuple[dict, str]:
+    """Aggregate per cell and per (scenario, controller); render Markdown."""
+    cells, pooled = [], []
+    for sc in args.scenarios:
+        for ctrl in args.controllers:
+            sel = [r for r in rows if r["scenario"] == sc and r["controller"] == ctrl]
+            if sel:
+                pooled.append({"scenario": sc, "controller": ctrl, **_agg(sel)})
+            for delay in args.delays:
+                for drift in args.drifts:
+                    cell = [r for r in sel if r["delay_s"] == delay and r["drift_rad_per_s"] == drift]
+                    if cell:
+                        cells.append(
+                            {
+                                "scenario": sc,
+                                "controller": ctrl,
+                                "delay_s": delay,
+                                "drift_rad_per_s": drift,
+                                **_agg(cell),
+                            }
+                        )
+    summary = {
+        "seeds": args.seeds,
+        "seed": args.seed,
+        "jobs": args.jobs,
+        "wall_s": wall_s,
+        "n_runs": len(rows),
+        "pooled": pooled,
+        "cells": cells,
+    }
+    head = [
+        "scenario",
+        "controller",
+        "n",
+        "success",
+        "collisions",
+        "robot-at-fault",
+        "time [s]",
+        "distance [m]",
+        "min clearance [m]",
+        "errors",
+    ]
+
+    def line(d: dict, extra: list[str]) -> str:
+        vals = [
+            d["scenario"],
+            d["controller"],
+            *extra,
+            str(d["n"]),
+            _fmt(d["success_rate"], ".0%"),
+            _fmt(d["collisions_mean"]),
+            _fmt(d["robot_at_fault_collisions_mean"]),
+            _fmt(d["time_s_median"], ".1f"),
+            _fmt(d["distance_m_median"]),
+            _fmt(d["min_clearance_m_median"], ".3f"),
+            str(d["errors"]),
+        ]
+        return "| " + " | ".join(vals) + " |"
+
+    md = [
+        "# Control benchmark: delay x drift x scenario x controller",
+        "",
+        f"{len(rows)} episodes, {args.seeds} seed(s) per cell (operator i of `sample_operators({args.seeds}, "
+        f"{args.seed})`), {args.jobs} job(s), {wall_s:.0f} s wall. Collisions and success rate are means, "
+        "time / distance / min clearance medians. A failed run's time is when it ended (the time limit for a "
+        "timeout). Command: `python benchmarks/bench_control.py --seeds "
+        f"{args.seeds} --jobs {args.jobs}`.",
+        "",
+        "## Pooled over the delay x drift grid",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "|".join("---" for _ in head) + "|",
+        *[line(d, []) for d in pooled],
+        "",
+        "## Per cell",
+        "",
+        "| " + " | ".join(head[:2] + ["delay [s]", "drift [rad/s]"] + head[2:]) + " |",
+        "|" + "|".join("---" for _ in range(len(head) + 2)) + "|",
+        *[line(d, [f"{d['delay_s']:g}", f"{d['drift_rad_per_s']:g}"]) for d in cells],
+        "",
+    ]
+    return summary, "\n".join(md)
+
+
+def box_png(rows: list[dict[str, Any]], args: argparse.Namespace, path: Path) -> None:
+    """Time and min clearance per controller, one column per scenario (all grid cells pooled)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    metrics = ("time_s", "min_clearance_m")
+    fig, axes = plt.subplots(len(metrics), len(args.scenarios), figsize=(4.2 * len(args.scenarios), 6.5), squeeze=False)
+    for j, sc in enumerate(args.scenarios):
+        for i, m in enumerate(metrics):
+            data, labels = [], []
+            for ctrl in args.controllers:
+                v = [float(r[m]) for r in rows if r["scenario"] == sc and r["controller"] == ctrl]
+                v = [x for x in v if math.isfinite(x)]
+                if v:
+                    data.append(v)
+                    labels.append(ctrl)
+            ax = axes[i][j]
+            if data:
+                ax.boxplot(data, tick_labels=labels)
+            ax.set_title(sc if i == 0 else "")
+            ax.set_ylabel({"time_s": "time [s]", "min_clearance_m": "min clearance [m]"}[m])
+            ax.tick_params(axis="x", labelsize=8)
+            ax.grid(axis="y", alpha=0.3)
+    fig.suptitle("Control benchmark, all delay x drift cells pooled")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _floats(text: str) -> tuple[float, ...]:
+    return tuple(float(x) for x in text.split(",") if x.strip())
+
+
+def main(argv: list[str] | None = None) -> int:
+    here = Path(__file__).resolve().parent
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seeds", type=int, default=3, help="seeds (simulated operators) per cell (default 3)")
+    p.add_argument("--seed", type=int, default=0, help="base seed")
+    p.add_argument("--jobs", type=int, default=2, help="worker processes")
+    p.add_argument("--scenarios", default=",".join(SCENARIOS))
+    p.add_argument("--controllers", default=",".join(CONTROLLERS))
+    p.add_argument("--delays", type=_floats, default=DELAYS_S, help="comma-separated delays [s]")
+    p.add_argument("--drifts", type=_floats, default=DRIFTS_RAD_PER_S, help="comma-separated drifts [rad/s]")
+    p.add_argument("--out", type=Path, default=here / "results", help="folder for control.md/.json/_box.png")
+    p.add_argument(
+        "--runs-dir", type=Path, default=None, help="folder for runs.csv (resumable; default OUT/control_runs)"
+    )
+    args = p.parse_args(argv)
+    args.scenarios = tuple(s for s in args.scenarios.split(",") if s)
+    args.controllers = tuple(s for s in args.controllers.split(",") if s)
+    runs_dir = args.runs_dir or args.out / "control_runs"
+    specs = plan(args.scenarios, args.controllers, args.seeds, args.seed, args.delays, args.drifts)
+    t0 = time.perf_counter()
+    counts = execute_runs(specs, runs_dir, jobs=args.jobs, progress=True, save_paths=False)
+    wall_s = time.perf_counter() - t0
+    keys = {s.key for s in specs}
+    rows = [
+        r
+        for r in read_rows(runs_dir / "runs.csv")
+        if (r["study"], r["operator"], r["condition"], r["controller"], r["seed"]) in keys
+    ]
+    summary, md = summarise(rows, args, wall_s)
+    summary["counts"] = counts
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(args.out / "control.json", summary)
+    write_bytes_atomic(args.out / "control.md", md.encode())
+    box_png(rows, args, args.out / "control_box.png")
+    print(json.dumps(counts), f"wall {wall_s:.1f} s ->", args.out / "control.md", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,194 @@
+"""Disturbances: input latency, visual delay, and the two kinds of "drift".
+
+* :class:`LatencyChannel` - operator input latency. The published code
+  (piraka9011/jackal_bsc) re-publishes every operator message ``delay_time``
+  seconds later (fixed delay); the paper's second study saw 0.5-1.5 s of real,
+  varying delay. Both are offered; messages never overtake earlier ones.
+* :class:`VisualDelay` - the operator sees the world (pose, scan) late.
+* :class:`OdometryDrift` - the **paper's** drift: the odometry frame rotates
+  relative to the map frame at ``drift_rad_per_s`` about the start pose, so
+  the agent, which navigates on odometry to a goal given in map coordinates,
+  is misled (paper, Experimental Setup: "a displacement in position between
+  the odometry and map frames", 0.1 / 0.3 / 0.5 rad/s).
+* :class:`YawRateBias` - the **published code's** drift: a constant bias
+  added to the operator's yaw-rate command.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Any
+
+import numpy as np
+
+from ..types import Pose2D, Twist
+
+__all__ = ["LatencyChannel", "VisualDelay", "OdometryDrift", "YawRateBias"]
+
+_EPS_S = 1e-9  # float slack when comparing sim times [s]
+
+
+class LatencyChannel:
+    """A FIFO link that delivers each message after a latency, never out of order.
+
+    Per message the latency is ``delay_s`` (fixed), or uniform in
+    ``delay_range_s`` when given, plus uniform ``[0, jitter_s]``. Delivery time
+    is ``max(send time + latency, previous delivery time)``, so order is kept
+    (a message never overtakes an earlier one). With a fixed delay and no
+    jitter a message sent at ``t`` is delivered exactly at ``t + delay_s``.
+
+    Args:
+        delay_s: Fixed latency [s].
+        delay_range_s: (min, max) per-message uniform latency [s]; replaces ``delay_s``.
+        jitter_s: Extra uniform latency in ``[0, jitter_s]`` per message [s].
+        rng: Random generator (needed for ranges and jitter).
+    """
+
+    def __init__(
+        self,
+        delay_s: float = 0.0,
+        delay_range_s: tuple[float, float] | None = None,
+        jitter_s: float = 0.0,
+        rng: np.random.Generator | None = None,
+    ) -> None:
+        if delay_s < 0 or jitter_s < 0:
+            raise ValueError(f"delay_s={delay_s}, jitter_s={jitter_s}: latencies must be >= 0")
+        if delay_range_s is not None and not (0.0 <= delay_range_s[0] <= delay_range_s[1]):
+            raise ValueError(f"delay_range_s={delay_range_s}: expected 0 <= min <= max")
+        self.delay_s = float(delay_s)
+        self.delay_range_s = delay_range_s
+        self.jitter_s = float(jitter_s)
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self._queue: deque[tuple[float, Any]] = deque()
+        self._last_delivery_s = -math.inf
+        self._latest: tuple[Any, float] | None = None
+
+    def reset(self) -> None:
+        """Drop everything in flight and the last delivered message."""
+        self._queue.clear()
+        self._last_delivery_s = -math.inf
+        self._latest = None
+
+    def latency_sample(self) -> float:
+        """Draw one message's latency [s]."""
+        if self.delay_range_s is not None:
+            lat = float(self.rng.uniform(self.delay_range_s[0], self.delay_range_s[1]))
+        else:
+            lat = self.delay_s
+        if self.jitter_s > 0.0:
+            lat += float(self.rng.uniform(0.0, self.jitter_s))
+        return lat
+
+    def send(self, t: float, message: Any) -> float:
+        """Send ``message`` at time ``t`` [s]; returns its delivery time [s]."""
+        deliver = max(t + self.latency_sample(), self._last_delivery_s)
+        self._last_delivery_s = deliver
+        self._queue.append((deliver, message))
+        return deliver
+
+    def receive(self, t: float) -> tuple[Any, float] | None:
+        """Latest message delivered by time ``t`` [s] and its arrival time, or None before the first."""
+        q = self._queue
+        while q and q[0][0] <= t + _EPS_S:
+            deliver, msg = q.popleft()
+            self._latest = (msg, deliver)
+        return self._latest
+
+    @property
+    def in_flight(self) -> int:
+        """Messages sent but not yet delivered."""
+        return len(self._queue)
+
+
+class VisualDelay:
+    """What the operator sees: frames (e.g. ``(true pose, scan)``) shown late.
+
+    Each frame pushed at time ``t`` becomes visible after a visual latency
+    (fixed ``delay_s`` or uniform in ``delay_range_s``), in order, through a
+    :class:`LatencyChannel`. Before the first frame becomes visible, the
+    operator sees the first frame (the scene as it was at the start).
+
+    Args:
+        delay_s: Fixed visual latency [s].
+        delay_range_s: (min, max) per-frame uniform latency [s].
+        rng: Random generator (needed for ranges).
+    """
+
+    def __init__(
+        self, delay_s: float = 0.0, delay_range_s: tuple[float, float] | None = None,
+        rng: np.random.Generator | None = None,
+    ) -> None:
+        self._channel = LatencyChannel(delay_s, delay_range_s, 0.0, rng)
+        self._first: Any = None
+
+    def reset(self) -> None:
+        """Forget the history."""
+        self._channel.reset()
+        self._first = None
+
+    def push(self, t: float, frame: Any) -> None:
+        """Record the frame of time ``t`` [s]."""
+        if self._first is None:
+            self._first = frame
+        self._channel.send(t, frame)
+
+    def view(self, t: float) -> Any:
+        """The frame the operator sees at time ``t`` [s] (None before any push)."""
+        got = self._channel.receive(t)
+        return self._first if got is None else got[0]
+
+
+class OdometryDrift:
+    r"""The paper's drift: the odometry frame rotates relative to the map at a constant rate.
+
+    At time ``t`` the odometry frame is the map frame rotated by
+    :math:`\phi = \dot\phi t` about the start position :math:`s`, so the
+    odometry estimate of the true pose :math:`(p, \theta)` is
+
+    .. math:: p_{odom} = s + R(\phi)(p - s), \qquad \theta_{odom} = \theta + \phi.
+
+    The heading error grows exactly as ``drift_rad_per_s * t`` and the position
+    error as the distance from the start times ``2 sin(phi / 2)``. A consumer
+    that takes map coordinates (the goal, the route) as odometry coordinates is
+    misled by exactly this transform.
+
+    Args:
+        drift_rad_per_s: Rotation rate of the odometry frame [rad/s]
+            (paper study 1: 0.1, 0.3, 0.5 rad/s).
+        start: Start pose (map frame); odometry and map coincide at ``t = 0``.
+    """
+
+    def __init__(self, drift_rad_per_s: float, start: Pose2D) -> None:
+        self.drift_rad_per_s = float(drift_rad_per_s)
+        self.start = start
+
+    def angle(self, t: float) -> float:
+        """Frame rotation phi [rad] at time ``t`` [s]."""
+        return self.drift_rad_per_s * t
+
+    def apply(self, true_pose: Pose2D, t: float) -> Pose2D:
+        """Odometry pose of a true (map) pose at time ``t`` [s]."""
+        phi = self.drift_rad_per_s * t
+        if phi == 0.0:
+            return true_pose
+        c, s = math.cos(phi), math.sin(phi)
+        dx, dy = true_pose.x - self.start.x, true_pose.y - self.start.y
+        return Pose2D(self.start.x + c * dx - s * dy, self.start.y + s * dx + c * dy, true_pose.theta + phi)
+
+
+class YawRateBias:
+    """The published code's drift: a constant bias on the operator's yaw-rate command.
+
+    Args:
+        yaw_bias_rad_per_s: Added to every operator ``w`` [rad/s].
+    """
+
+    def __init__(self, yaw_bias_rad_per_s: float) -> None:
+        self.yaw_bias_rad_per_s = float(yaw_bias_rad_per_s)
+
+    def apply(self, command: Twist) -> Twist:
+        """The biased operator command."""
+        if self.yaw_bias_rad_per_s == 0.0:
+            return command
+        return Twist(command.v, command.w + self.yaw_bias_rad_per_s, command.vy)

@@ -1,0 +1,94 @@
+"""Episode metrics, computed from an episode's series and collision events.
+
+Metric names (exactly the keys of ``EpisodeRecord.metrics``):
+
+========================== ===========================================================
+``success``                finish rule met before the time limit (bool)
+``time_s``                 time to finish, or the time simulated when not finished [s]
+``distance_m``             true path length, map frame, sampled at the control rate [m]
+``collisions``             contact onsets with walls, obstacles or people (int)
+``robot_at_fault_collisions`` onsets where the robot was moving into the contact (int)
+``min_clearance_m``        min over the episode of the distance from the footprint edge to
+                           the nearest wall/obstacle/person surface, from the geometry [m]
+``mean_alpha``             mean agent authority over the control ticks
+``alpha_total_variation``  sum over ticks of ``|alpha_k - alpha_{k-1}|``
+``operator_deviation``     mean over ticks with an operator command of
+                           ``sqrt((dv / v_max)^2 + (dw / w_max)^2)``, ``dv, dw`` = sent
+                           command minus the operator command the controller received
+                           (dimensionless; each axis normalised by the robot's limit)
+``fallback_count``         ticks on which the controller used its braking fallback (int)
+========================== ===========================================================
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+__all__ = ["METRIC_NAMES", "compute_metrics"]
+
+METRIC_NAMES = (
+    "success",
+    "time_s",
+    "distance_m",
+    "collisions",
+    "robot_at_fault_collisions",
+    "min_clearance_m",
+    "mean_alpha",
+    "alpha_total_variation",
+    "operator_deviation",
+    "fallback_count",
+)
+
+
+def compute_metrics(
+    series: dict[str, np.ndarray],
+    collision_events: Sequence[dict],
+    *,
+    success: bool,
+    time_s: float,
+    max_linear: float,
+    max_angular: float,
+    min_clearance_m: float | None = None,
+) -> dict[str, float | int | bool]:
+    """Metrics of one episode (see the module docstring for the definitions).
+
+    Args:
+        series: Per-tick series with at least ``x, y, alpha, fallback, cmd_v, cmd_w,
+            op_v, op_w, clearance_m`` (``op_*`` NaN where no operator command was received).
+        collision_events: Dicts with a ``robot_at_fault`` key.
+        success: Finish rule met in time.
+        time_s: Episode duration [s].
+        max_linear: Robot speed limit [m/s] (normalises ``dv``).
+        max_angular: Robot yaw-rate limit [rad/s] (normalises ``dw``).
+        min_clearance_m: Override for the clearance minimum (e.g. taken at the
+            physics rate); default: min of ``series["clearance_m"]``.
+
+    Returns:
+        Dict with exactly :data:`METRIC_NAMES` as keys; plain Python scalars.
+    """
+    x, y = series["x"], series["y"]
+    distance = float(np.sum(np.hypot(np.diff(x), np.diff(y)))) if len(x) > 1 else 0.0
+    alpha = np.asarray(series["alpha"], dtype=float)
+    alpha_ok = alpha[np.isfinite(alpha)]
+    dv = (series["cmd_v"] - series["op_v"]) / max_linear
+    dw = (series["cmd_w"] - series["op_w"]) / max_angular
+    dev = np.hypot(dv, dw)
+    dev = dev[np.isfinite(dev)]
+    clear = np.asarray(series["clearance_m"], dtype=float)
+    if min_clearance_m is None:
+        min_clearance_m = float(np.min(clear)) if len(clear) else math.inf
+    return {
+        "success": bool(success),
+        "time_s": float(time_s),
+        "distance_m": distance,
+        "collisions": int(len(collision_events)),
+        "robot_at_fault_collisions": int(sum(1 for e in collision_events if e["robot_at_fault"])),
+        "min_clearance_m": float(min_clearance_m),
+        "mean_alpha": float(np.mean(alpha_ok)) if len(alpha_ok) else 0.0,
+        "alpha_total_variation": float(np.sum(np.abs(np.diff(alpha_ok)))) if len(alpha_ok) > 1 else 0.0,
+        "operator_deviation": float(np.mean(dev)) if len(dev) else 0.0,
+        "fallback_count": int(np.count_nonzero(np.asarray(series["fallback"], dtype=bool))),
+    }

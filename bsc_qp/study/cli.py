@@ -1,0 +1,100 @@
+"""``bsc-qp study`` and ``bsc-qp report`` sub-commands.
+
+Examples::
+
+    bsc-qp study validation --controllers qp,linear --jobs 2 --out results/validation
+    bsc-qp study dynamic --operators 6 --seed 3 --out results/dynamic
+    bsc-qp report results/validation        # rebuild report.md, summary.json, PNGs from files
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+__all__ = ["register", "main"]
+
+
+def _cmd_study(args: argparse.Namespace) -> int:
+    from .design import parse_controllers
+    from .runner import run_study
+
+    try:
+        controllers = parse_controllers(args.controllers)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    out = args.out or f"results/study_{args.study}"
+    counts = run_study(
+        args.study,
+        out,
+        controllers=controllers,
+        n_operators=args.operators,
+        seed=args.seed,
+        jobs=args.jobs,
+        progress=not args.no_progress,
+        retry_errors=args.retry_errors,
+    )
+    print(
+        f"{args.study}: {counts['done']} runs done ({counts['errors']} raised), {counts['skipped']} already in "
+        f"{out}/runs.csv; report: {out}/report.md"
+    )
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from .report import write_report
+
+    try:
+        summary = write_report(args.dir, figures=not args.no_figures)
+    except FileNotFoundError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"{summary['n_runs']} runs -> {args.dir}/report.md, {args.dir}/summary.json")
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``study`` and ``report`` sub-commands to a parser's sub-parsers."""
+    p = subparsers.add_parser(
+        "study",
+        help="run one of the paper's simulated user studies (resumable)",
+        description="Run the validation (doorway, 12 operators x 8 runs) or dynamic (construction + lab, 14 "
+        "operators, manual vs BSC) study. A rerun into the same --out folder skips finished runs.",
+    )
+    p.add_argument("study", choices=("validation", "dynamic"))
+    p.add_argument(
+        "--controllers",
+        default="qp,linear,linear-angular",
+        help="comma-separated BSC controllers (default: qp,linear,linear-angular)",
+    )
+    p.add_argument("--operators", type=int, default=None, help="number of simulated operators (default 12 / 14)")
+    p.add_argument("--seed", type=int, default=0, help="study seed (default 0)")
+    p.add_argument("--out", default=None, help="output folder (default results/study_<study>)")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--retry-errors", action="store_true", help="redo runs recorded with an error")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_study)
+
+    r = subparsers.add_parser(
+        "report",
+        help="rebuild report.md, summary.json and figures of a study folder",
+        description="Rebuild a study folder's report from runs.csv and the saved paths alone.",
+    )
+    r.add_argument("dir", help="study folder (holds runs.csv)")
+    r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    r.set_defaults(func=_cmd_report)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Stand-alone entry point (``python -m bsc_qp.study.cli``) with only these sub-commands."""
+    parser = argparse.ArgumentParser(prog="bsc-qp-study")
+    sub = parser.add_subparsers(dest="command", required=True)
+    register(sub)
+    args = parser.parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,296 @@
+"""The paper's two studies as lists of simulated runs.
+
+A *run* is one episode of the simulator: one simulated operator, one scenario,
+one condition (disturbance set-up), one controller. This module only *plans*
+runs; :mod:`bsc_qp.study.runner` executes them.
+
+Validation study (paper Sec. IV, "doorway traversal", n = 12 volunteers,
+8 runs each): manual, BSC, BSC + delay {0.5, 1.0, 2.0} s, BSC + odometry drift
+{0.1, 0.3, 0.5} rad/s (paper Table I), in a random order per operator.
+Dynamic study (paper Sec. V, n = 14, 7 in the construction area and 7 in the
+lab): manual vs BSC with input and visual delay of 0.5-1.5 s (the paper's
+measured range) and drift from a defective IMU (the paper could not control
+it; here 0.1 rad/s, :data:`DYNAMIC_DRIFT_RAD_PER_S`).
+
+Pairing. Every BSC condition is run once for each controller under test
+(``qp``, ``linear``, ``linear-angular``) with the *same* seed; the manual run
+happens once per operator. A run's seed is derived from (study, study seed,
+operator index, condition) only, never from the controller, so controller
+comparisons are exactly paired: same operator, same operator noise, same
+scenario randomisation.
+
+Order. The order of an operator's conditions is drawn from a seeded RNG and
+recorded (column ``order``, 1-based). The simulated operator does not learn or
+tire between runs, so the order has no effect on the results; it is recorded
+as a design fact of the paper's protocol only.
+"""
+
+from __future__ import annotations
+
+import zlib
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "BSC_CONTROLLERS",
+    "DYNAMIC_DELAY_RANGE_S",
+    "DYNAMIC_DRIFT_RAD_PER_S",
+    "Condition",
+    "RunSpec",
+    "VALIDATION_CONDITIONS",
+    "dynamic_conditions",
+    "derive_seed",
+    "make_disturbance",
+    "plan_dynamic",
+    "plan_validation",
+    "parse_controllers",
+    "expand_controllers",
+]
+
+#: Blending controllers a BSC condition is run with (simulator controller names).
+BSC_CONTROLLERS: tuple[str, ...] = ("qp", "linear", "linear-angular")
+
+#: Delay range of the dynamic study [s], paper Sec. V ("the delay had a range of 0.5s-1.5s").
+DYNAMIC_DELAY_RANGE_S: tuple[float, float] = (0.5, 1.5)
+
+#: Odometry drift in the dynamic study [rad/s]. The paper had a defective IMU but no
+#: measured drift rate; 0.1 rad/s is the smallest rate of its validation study (Table I).
+DYNAMIC_DRIFT_RAD_PER_S: float = 0.1
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One experimental condition: which controller family and which disturbance.
+
+    Attributes:
+        name: Short label used in files and tables, e.g. ``"delay_1.0"``.
+        manual: True for the manual (no shared control) condition; it runs once per
+            operator with the simulator's ``manual`` controller. False = a BSC condition,
+            run once per blending controller.
+        delay_s: Fixed operator-input latency [s].
+        delay_range_s: Per-message uniform input latency [s] or None.
+        visual_delay_s: Fixed visual-feedback delay [s].
+        visual_delay_range_s: Per-message uniform visual delay [s] or None.
+        drift_rad_per_s: Odometry drift rate [rad/s] (odom frame rotates against the map).
+    """
+
+    name: str
+    manual: bool = False
+    delay_s: float = 0.0
+    delay_range_s: tuple[float, float] | None = None
+    visual_delay_s: float = 0.0
+    visual_delay_range_s: tuple[float, float] | None = None
+    drift_rad_per_s: float = 0.0
+
+
+#: Paper Table I: the eight runs of each volunteer in the validation study.
+VALIDATION_CONDITIONS: tuple[Condition, ...] = (
+    Condition("manual", manual=True),
+    Condition("bsc"),
+    Condition("delay_0.5", delay_s=0.5),
+    Condition("delay_1.0", delay_s=1.0),
+    Condition("delay_2.0", delay_s=2.0),
+    Condition("drift_0.1", drift_rad_per_s=0.1),
+    Condition("drift_0.3", drift_rad_per_s=0.3),
+    Condition("drift_0.5", drift_rad_per_s=0.5),
+)
+
+
+def dynamic_conditions(
+    delay_range_s: tuple[float, float] = DYNAMIC_DELAY_RANGE_S,
+    drift_rad_per_s: float = DYNAMIC_DRIFT_RAD_PER_S,
+) -> tuple[Condition, ...]:
+    """Manual and BSC under the dynamic study's uncontrolled delay and drift.
+
+    Both conditions carry the same disturbance: in the paper the same faulty robot and
+    radio link served the manual and the shared-control runs.
+    """
+    common: dict[str, Any] = {
+        "delay_range_s": delay_range_s,
+        "visual_delay_range_s": delay_range_s,
+        "drift_rad_per_s": drift_rad_per_s,
+    }
+    return (Condition("manual", manual=True, **common), Condition("bsc", **common))
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything needed to execute one run (picklable, sent to worker processes).
+
+    Attributes:
+        study: Study name (``"validation"``, ``"dynamic"``, or a benchmark name).
+        operator: Operator index (0-based) within the study.
+        scenario: Simulator scenario name.
+        condition: The condition.
+        controller: Simulator controller name (``"manual"``, ``"qp"``, ...).
+        seed: Episode seed given to the simulator.
+        order: 1-based position of this condition in the operator's session.
+        operator_params: The simulated operator's parameters (``OperatorParams``) or None
+            for the simulator default.
+    """
+
+    study: str
+    operator: int
+    scenario: str
+    condition: Condition
+    controller: str
+    seed: int
+    order: int
+    operator_params: Any = field(default=None, compare=False)
+
+    @property
+    def key(self) -> tuple[str, int, str, str, int]:
+        """Resume key: (study, operator, condition, controller, seed)."""
+        return (self.study, self.operator, self.condition.name, self.controller, self.seed)
+
+    @property
+    def file_stem(self) -> str:
+        """File-name stem of this run's saved path under ``DIR/runs/``."""
+        return f"{self.study}_op{self.operator:02d}_{self.condition.name}_{self.controller}_{self.seed}"
+
+
+def derive_seed(study: str, study_seed: int, operator: int, condition: str) -> int:
+    """Seed of one run, from the study, study seed, operator index and condition name.
+
+    The controller is deliberately *not* an input, so runs that differ only in the
+    controller share a seed (exact pairing).
+
+    Returns:
+        An integer in [0, 2**31).
+    """
+    tag = zlib.crc32(f"{study}:{condition}".encode())
+    state = np.random.SeedSequence([int(study_seed), int(operator), tag]).generate_state(1, dtype=np.uint32)
+    return int(state[0] >> 1)
+
+
+def _session_order(study: str, study_seed: int, operator: int, n: int) -> list[int]:
+    """Seeded random 1-based positions of ``n`` conditions for one operator."""
+    tag = zlib.crc32(f"{study}:order".encode())
+    rng = np.random.default_rng([int(study_seed), int(operator), tag])
+    perm = rng.permutation(n)  # perm[k] = index of the condition run at position k
+    order = [0] * n
+    for position, idx in enumerate(perm):
+        order[int(idx)] = position + 1
+    return order
+
+
+def parse_controllers(text: str | Sequence[str]) -> tuple[str, ...]:
+    """Parse ``"qp,linear"`` (or a sequence) into validated BSC controller names.
+
+    Raises:
+        ValueError: On an unknown name (the message lists the valid ones) or an empty list.
+    """
+    names = [s.strip() for s in (text.split(",") if isinstance(text, str) else text) if s.strip()]
+    if not names:
+        raise ValueError(f"no controller given; choose from {list(BSC_CONTROLLERS)}")
+    for name in names:
+        if name not in BSC_CONTROLLERS:
+            raise ValueError(f"unknown controller {name!r}; choose from {list(BSC_CONTROLLERS)}")
+    return tuple(dict.fromkeys(names))
+
+
+def expand_controllers(condition: Condition, controllers: Sequence[str]) -> tuple[str, ...]:
+    """Simulator controllers a condition runs with: ``("manual",)`` or the BSC controllers."""
+    return ("manual",) if condition.manual else tuple(controllers)
+
+
+def _plan(
+    study: str,
+    scenarios: Sequence[str],
+    conditions: Sequence[Condition],
+    controllers: Sequence[str],
+    seed: int,
+    operators_params: Sequence[Any],
+) -> list[RunSpec]:
+    specs: list[RunSpec] = []
+    for op, (scenario, params) in enumerate(zip(scenarios, operators_params, strict=True)):
+        order = _session_order(study, seed, op, len(conditions))
+        for cond, position in zip(conditions, order, strict=True):
+            run_seed = derive_seed(study, seed, op, cond.name)
+            for ctrl in expand_controllers(cond, controllers):
+                specs.append(RunSpec(study, op, scenario, cond, ctrl, run_seed, position, params))
+    return specs
+
+
+def _default_operators(n: int, seed: int) -> list[Any]:
+    from bsc_qp.sim.operators import sample_operators  # lazy: study -> sim dependency
+
+    return list(sample_operators(n, seed))
+
+
+def plan_validation(
+    controllers: Sequence[str] = BSC_CONTROLLERS,
+    n_operators: int = 12,
+    seed: int = 0,
+    operators_fn: Callable[[int, int], Sequence[Any]] | None = None,
+    scenario: str = "doorway",
+) -> list[RunSpec]:
+    """Plan the validation study (paper Sec. IV): ``n_operators`` x 8 conditions on ``doorway``.
+
+    Args:
+        controllers: BSC controllers each BSC condition runs with.
+        n_operators: Number of simulated operators (paper: 12).
+        seed: Study seed; operators are ``operators_fn(n_operators, seed)``.
+        operators_fn: Operator population sampler; default ``bsc_qp.sim.operators.sample_operators``.
+        scenario: Scenario name.
+
+    Returns:
+        Run specs; ``n_operators * (1 + 7 * len(controllers))`` of them.
+    """
+    ops = (operators_fn or _default_operators)(n_operators, seed)
+    return _plan("validation", [scenario] * n_operators, VALIDATION_CONDITIONS, controllers, seed, ops)
+
+
+def plan_dynamic(
+    controllers: Sequence[str] = BSC_CONTROLLERS,
+    n_operators: int = 14,
+    seed: int = 0,
+    operators_fn: Callable[[int, int], Sequence[Any]] | None = None,
+    delay_range_s: tuple[float, float] = DYNAMIC_DELAY_RANGE_S,
+    drift_rad_per_s: float = DYNAMIC_DRIFT_RAD_PER_S,
+) -> list[RunSpec]:
+    """Plan the dynamic study (paper Sec. V): manual vs BSC in ``construction`` and ``lab``.
+
+    The first ``ceil(n/2)`` operators drive in ``construction``, the rest in ``lab``
+    (paper: 7 + 7). Each run has its own seed, so the scenario's randomised obstacles and
+    people are placed anew per run ("obstacle locations changed across tests").
+
+    Returns:
+        Run specs; ``n_operators * (1 + len(controllers))`` of them.
+    """
+    ops = (operators_fn or _default_operators)(n_operators, seed)
+    n_construction = (n_operators + 1) // 2
+    scenarios = ["construction"] * n_construction + ["lab"] * (n_operators - n_construction)
+    conds = dynamic_conditions(delay_range_s, drift_rad_per_s)
+    return _plan("dynamic", scenarios, conds, controllers, seed, ops)
+
+
+@dataclass(frozen=True)
+class _DisturbanceStandIn:
+    """Used only when the simulator's ``Disturbance`` cannot be imported (tests with fakes)."""
+
+    delay_s: float = 0.0
+    delay_range_s: tuple[float, float] | None = None
+    jitter_s: float = 0.0
+    visual_delay_s: float = 0.0
+    visual_delay_range_s: tuple[float, float] | None = None
+    drift_rad_per_s: float = 0.0
+    yaw_bias_rad_per_s: float = 0.0
+
+
+def make_disturbance(condition: Condition) -> Any:
+    """The simulator's ``Disturbance`` for a condition (a stand-in if the simulator is absent)."""
+    try:
+        from bsc_qp.sim.runner import Disturbance
+    except ImportError:
+        Disturbance = _DisturbanceStandIn  # noqa: N806
+    return Disturbance(
+        delay_s=condition.delay_s,
+        delay_range_s=condition.delay_range_s,
+        visual_delay_s=condition.visual_delay_s,
+        visual_delay_range_s=condition.visual_delay_range_s,
+        drift_rad_per_s=condition.drift_rad_per_s,
+    )

@@ -1,0 +1,243 @@
+"""Crash-safe storage of study runs: ``runs.csv`` plus one path file per run.
+
+Layout of a study folder ``DIR``::
+
+    DIR/runs.csv            one row per finished run; the source of truth for numbers
+    DIR/runs/<stem>.npz     the run's true (x, y) path [m, map frame] and t [s], compressed,
+                            plus the scenario geometry (JSON) for trajectory plots
+    DIR/operators.json      the simulated operators' parameters per study
+    DIR/summary.json, DIR/report.md, DIR/*.png   rebuilt by :func:`bsc_qp.study.report.write_report`
+
+Durability. Only the main process writes. A finished run's path file is written
+to a temporary name and moved into place with :func:`os.replace` (atomic), then
+its CSV row is appended and the file is flushed and ``fsync``-ed. A row counts
+only when its line ends with a newline and has the header's number of fields;
+a truncated last line (a crash mid-write) is ignored when reading and cut off
+before the next append, so the CSV is never corrupt.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "COLUMNS",
+    "METRIC_KEYS",
+    "append_row",
+    "load_path",
+    "read_rows",
+    "row_key",
+    "save_path",
+    "write_json_atomic",
+]
+
+#: Metric keys of the simulator's ``EpisodeRecord.metrics`` (interface contract).
+METRIC_KEYS: tuple[str, ...] = (
+    "success",
+    "time_s",
+    "distance_m",
+    "collisions",
+    "robot_at_fault_collisions",
+    "min_clearance_m",
+    "mean_alpha",
+    "alpha_total_variation",
+    "operator_deviation",
+    "fallback_count",
+)
+
+#: Columns of ``runs.csv`` in order.
+COLUMNS: tuple[str, ...] = (
+    "study",
+    "operator",
+    "scenario",
+    "condition",
+    "controller",
+    "seed",
+    "order",
+    "delay_s",
+    "delay_min_s",
+    "delay_max_s",
+    "visual_delay_s",
+    "visual_delay_min_s",
+    "visual_delay_max_s",
+    "drift_rad_per_s",
+    *METRIC_KEYS,
+    "wall_s",
+    "error",
+    "path_file",
+)
+
+_INT_COLUMNS = {"operator", "seed", "order", "collisions", "robot_at_fault_collisions", "fallback_count"}
+_STR_COLUMNS = {"study", "scenario", "condition", "controller", "error", "path_file"}
+
+
+def _format(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool | np.bool_):
+        return "True" if value else "False"
+    if isinstance(value, float | np.floating):
+        return repr(float(value))  # round-trips exactly
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    return " ".join(str(value).split())  # one line, no control characters
+
+
+def _parse(column: str, text: str) -> Any:
+    if column in _STR_COLUMNS:
+        return text
+    if column == "success":
+        return text == "True"
+    if text == "":
+        return math.nan
+    if column in _INT_COLUMNS:
+        try:
+            return int(text)
+        except ValueError:
+            return float(text)  # nan for a failed run
+    return float(text)
+
+
+def row_key(row: Mapping[str, Any]) -> tuple[str, int, str, str, int]:
+    """Resume key of a CSV row: (study, operator, condition, controller, seed)."""
+    return (str(row["study"]), int(row["operator"]), str(row["condition"]), str(row["controller"]), int(row["seed"]))
+
+
+def _complete_prefix_length(data: bytes) -> int:
+    """Byte length of ``data`` up to and including its last newline."""
+    return data.rfind(b"\n") + 1
+
+
+def read_rows(csv_path: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """Read ``runs.csv``; typed values, incomplete or malformed lines ignored.
+
+    When a key occurs more than once (a retried run) the last row wins; rows keep the
+    order of their first appearance.
+
+    Returns:
+        Rows as dicts keyed by :data:`COLUMNS`; an empty list if the file does not exist.
+    """
+    path = Path(csv_path)
+    if not path.exists():
+        return []
+    data = path.read_bytes()
+    text = data[: _complete_prefix_length(data)].decode("utf-8", errors="replace")
+    reader = csv.reader(io.StringIO(text))
+    header = next(reader, None)
+    if header is None or tuple(header) != COLUMNS:
+        if header is None:
+            return []
+        raise ValueError(f"{path}: unexpected header {header}; expected {list(COLUMNS)}")
+    by_key: dict[tuple, dict[str, Any]] = {}
+    for fields in reader:
+        if len(fields) != len(COLUMNS):
+            continue
+        try:
+            row = {c: _parse(c, f) for c, f in zip(COLUMNS, fields, strict=True)}
+            key = row_key(row)
+        except (ValueError, TypeError):
+            continue
+        by_key[key] = row
+    return list(by_key.values())
+
+
+def append_row(csv_path: str | os.PathLike[str], row: Mapping[str, Any]) -> None:
+    """Append one row to ``runs.csv`` durably (flush + fsync); create it with a header.
+
+    A truncated last line left by an earlier crash is cut off first.
+    """
+    path = Path(csv_path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.exists():
+        size = path.stat().st_size
+        with open(path, "rb") as fh:
+            data = fh.read()
+        keep = _complete_prefix_length(data)
+        if keep != size:
+            with open(path, "r+b") as fh:
+                fh.truncate(keep)
+                fh.flush()
+                os.fsync(fh.fileno())
+        new = keep == 0
+    else:
+        new = True
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    if new:
+        writer.writerow(COLUMNS)
+    writer.writerow([_format(row.get(c)) for c in COLUMNS])
+    with open(path, "a", encoding="utf-8", newline="") as fh:
+        fh.write(buf.getvalue())
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> None:
+    """Write ``data`` to ``path`` via a temporary file and :func:`os.replace`."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def write_json_atomic(path: str | os.PathLike[str], obj: Any) -> None:
+    """Write ``obj`` as indented, key-sorted JSON atomically."""
+    write_bytes_atomic(path, (json.dumps(obj, indent=2, sort_keys=True, default=_json_default) + "\n").encode())
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.floating):
+        return float(obj)
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, tuple | set):
+        return list(obj)
+    return str(obj)
+
+
+def save_path(
+    path: str | os.PathLike[str], t_s: Iterable[float], x_m: Iterable[float], y_m: Iterable[float], geometry: Any
+) -> None:
+    """Save a run's true path (map frame) and scenario geometry as a compressed ``.npz``, atomically."""
+    buf = io.BytesIO()
+    np.savez_compressed(
+        buf,
+        t=np.asarray(list(t_s) if not isinstance(t_s, np.ndarray) else t_s, dtype=np.float32),
+        x=np.asarray(list(x_m) if not isinstance(x_m, np.ndarray) else x_m, dtype=np.float32),
+        y=np.asarray(list(y_m) if not isinstance(y_m, np.ndarray) else y_m, dtype=np.float32),
+        geometry=np.array(json.dumps(geometry, default=_json_default)),
+    )
+    write_bytes_atomic(path, buf.getvalue())
+
+
+def load_path(path: str | os.PathLike[str]) -> dict[str, Any] | None:
+    """Load a path file saved by :func:`save_path`; None if missing or unreadable.
+
+    Returns:
+        ``{"t": array, "x": array, "y": array, "geometry": object}``.
+    """
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {
+                "t": np.asarray(data["t"], dtype=float),
+                "x": np.asarray(data["x"], dtype=float),
+                "y": np.asarray(data["y"], dtype=float),
+                "geometry": json.loads(str(data["geometry"])),
+            }
+    except (OSError, KeyError, ValueError):
+        return None

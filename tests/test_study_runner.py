@@ -1,0 +1,156 @@
+"""Study runner with a fake episode function: files, resume, truncated CSV, rebuild, errors."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import test_study_fakes as fakes
+
+from bsc_qp.study.cli import main as study_cli
+from bsc_qp.study.design import plan_validation
+from bsc_qp.study.report import write_report
+from bsc_qp.study.runner import execute_runs, run_study
+from bsc_qp.study.store import COLUMNS, append_row, load_path, read_rows
+
+KW = {"controllers": ("qp",), "n_operators": 2, "seed": 3, "operators_fn": fakes.fake_operators}
+N_RUNS = 2 * (1 + 7)
+
+
+def test_reduced_study_writes_every_file(tmp_path):
+    counts = run_study("validation", tmp_path, episode_fn=fakes.Counting(), **KW)
+    assert counts == {"planned": N_RUNS, "skipped": 0, "done": N_RUNS, "errors": 0}
+    rows = read_rows(tmp_path / "runs.csv")
+    assert len(rows) == N_RUNS
+    for name in (
+        "summary.json",
+        "report.md",
+        "operators.json",
+        "validation_distance_box.png",
+        "validation_time_box.png",
+        "validation_doorway_paths.png",
+    ):
+        assert (tmp_path / name).is_file(), name
+    p = load_path(tmp_path / rows[0]["path_file"])
+    assert p is not None and p["x"].shape == (20,)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    hyps = summary["studies"]["validation"]["paper_hypotheses"]
+    assert len(hyps) == 12 and all(h["n"] == 2 for h in hyps)
+    assert "H1 delay: time" in (tmp_path / "report.md").read_text()
+    assert {r["order"] for r in rows if r["operator"] == 0} == set(range(1, 9))
+
+
+def test_resume_after_interrupt_recomputes_nothing(tmp_path):
+    k = 5
+    with pytest.raises(KeyboardInterrupt):
+        run_study("validation", tmp_path, episode_fn=fakes.Interrupt(k), **KW)
+    assert len(read_rows(tmp_path / "runs.csv")) == k
+    counting = fakes.Counting()
+    counts = run_study("validation", tmp_path, episode_fn=counting, **KW)
+    assert counting.calls == N_RUNS - k
+    assert counts["skipped"] == k and counts["done"] == N_RUNS - k
+    # A complete rerun does nothing.
+    again = fakes.Counting()
+    run_study("validation", tmp_path, episode_fn=again, **KW)
+    assert again.calls == 0
+    # Same numbers as an uninterrupted study (runs are deterministic; order of rows may differ).
+    ref = tmp_path / "ref"
+    run_study("validation", ref, episode_fn=fakes.Counting(), **KW)
+    strip = lambda rows: sorted((r["condition"], r["operator"], r["time_s"], r["distance_m"]) for r in rows)  # noqa: E731
+    assert strip(read_rows(tmp_path / "runs.csv")) == strip(read_rows(ref / "runs.csv"))
+    assert (tmp_path / "summary.json").read_text() == (ref / "summary.json").read_text()
+
+
+def test_truncated_last_line_is_ignored_and_repaired(tmp_path):
+    specs = plan_validation(("qp",), 2, 3, fakes.fake_operators)
+    execute_runs(specs[:4], tmp_path, episode_fn=fakes.fake_episode)
+    csv_path = tmp_path / "runs.csv"
+    data = csv_path.read_bytes()
+    csv_path.write_bytes(data[:-15])  # crash in the middle of the 4th row
+    rows = read_rows(csv_path)
+    assert len(rows) == 3
+    counting = fakes.Counting()
+    execute_runs(specs, tmp_path, episode_fn=counting)
+    assert counting.calls == len(specs) - 3
+    rows = read_rows(csv_path)
+    assert len(rows) == len(specs)
+    lines = csv_path.read_text().splitlines()
+    assert len(lines) == len(specs) + 1 and all(len(line.split(",")) >= len(COLUMNS) for line in lines[1:])
+
+
+def test_malformed_row_with_newline_is_skipped(tmp_path):
+    csv_path = tmp_path / "runs.csv"
+    specs = plan_validation(("qp",), 1, 0, fakes.fake_operators)
+    execute_runs(specs[:2], tmp_path, episode_fn=fakes.fake_episode)
+    with open(csv_path, "a") as fh:
+        fh.write("validation,0,doorway\n")  # too few fields
+    assert len(read_rows(csv_path)) == 2
+    append_row(
+        csv_path,
+        {c: "" for c in COLUMNS} | {"study": "x", "operator": 1, "seed": 2, "condition": "c", "controller": "qp"},
+    )
+    assert len(read_rows(csv_path)) == 3
+
+
+def test_report_rebuilt_from_files_matches(tmp_path):
+    run_study("validation", tmp_path, episode_fn=fakes.Counting(), **KW)
+    report = (tmp_path / "report.md").read_text()
+    summary = (tmp_path / "summary.json").read_text()
+    for name in ("report.md", "summary.json", "validation_time_box.png"):
+        (tmp_path / name).unlink()
+    assert study_cli(["report", str(tmp_path)]) == 0
+    assert (tmp_path / "report.md").read_text() == report
+    assert (tmp_path / "summary.json").read_text() == summary
+    assert (tmp_path / "validation_time_box.png").is_file()
+    assert study_cli(["report", str(tmp_path / "nothing")]) == 2
+
+
+def test_exception_in_one_run_is_recorded_and_study_continues(tmp_path):
+    specs = plan_validation(("qp",), 2, 3, fakes.fake_operators)
+    bad = specs[3].seed
+    counting = fakes.Counting(bad_seed=bad)
+    counts = execute_runs(specs, tmp_path, episode_fn=counting)
+    assert counts["done"] == len(specs) and counts["errors"] == 1
+    rows = read_rows(tmp_path / "runs.csv")
+    failed = [r for r in rows if r["error"]]
+    assert len(failed) == 1 and failed[0]["success"] is False
+    assert failed[0]["error"].startswith("RuntimeError: boom second line, with, commas")
+    summary = write_report(tmp_path)
+    assert len(summary["studies"]["validation"]["errors"]) == 1
+    # Error runs are skipped on resume unless retry_errors is set; a retried run replaces its row.
+    again = fakes.Counting()
+    execute_runs(specs, tmp_path, episode_fn=again)
+    assert again.calls == 0
+    execute_runs(specs, tmp_path, episode_fn=again, retry_errors=True)
+    assert again.calls == 1
+    rows = read_rows(tmp_path / "runs.csv")
+    assert len(rows) == len(specs) and not any(r["error"] for r in rows)
+
+
+def test_parallel_jobs_match_serial(tmp_path):
+    kw = dict(KW, n_operators=1)
+    run_study("validation", tmp_path / "serial", episode_fn=fakes.fake_episode, **kw)
+    run_study("validation", tmp_path / "par", episode_fn=fakes.fake_episode, jobs=2, **kw)
+    assert (tmp_path / "serial/summary.json").read_text() == (tmp_path / "par/summary.json").read_text()
+
+
+def test_dynamic_study_with_fake(tmp_path):
+    run_study(
+        "dynamic",
+        tmp_path,
+        episode_fn=fakes.fake_episode,
+        controllers=("qp", "linear"),
+        n_operators=4,
+        seed=1,
+        operators_fn=fakes.fake_operators,
+    )
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    hyps = summary["studies"]["dynamic"]["paper_hypotheses"]
+    assert [(h["scenario"], h["controller"]) for h in hyps] == [
+        ("construction", "qp"),
+        ("construction", "linear"),
+        ("lab", "qp"),
+        ("lab", "linear"),
+    ]
+    assert all(h["n"] == 2 for h in hyps)
+    assert (tmp_path / "dynamic_time_box.png").is_file() and (tmp_path / "dynamic_lab_paths.png").is_file()

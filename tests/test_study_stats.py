@@ -1,0 +1,145 @@
+"""Statistics and study design: hand-computed Wilcoxon / rank-biserial, paper table, seeds."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from test_study_fakes import fake_operators
+
+from bsc_qp.study.design import (
+    VALIDATION_CONDITIONS,
+    derive_seed,
+    parse_controllers,
+    plan_dynamic,
+    plan_validation,
+)
+from bsc_qp.study.stats import PAPER_HYPOTHESES, controller_comparisons, paired_test, paper_hypotheses, rank_biserial
+
+
+def test_wilcoxon_hand_computed_small_case():
+    # d = [1, 2, 3, -4, 5]: ranks 1..5, T+ = 11, T- = 4, W = 4.
+    # Exact null: subsets of {1..5} with rank sum <= 4 are {}, {1}, {2}, {3}, {4}, {1,2}, {1,3} -> 7 of 32.
+    # Two-sided p = 2 * 7 / 32 = 0.4375. Rank-biserial = (11 - 4) / 15.
+    a = np.zeros(5)
+    b = np.array([1.0, 2.0, 3.0, -4.0, 5.0])
+    res = paired_test(a, b)
+    assert res.n == 5 and res.n_nonzero == 5
+    assert res.statistic == pytest.approx(4.0)
+    assert res.p_value == pytest.approx(0.4375, abs=1e-12)
+    assert res.rank_biserial == pytest.approx(7.0 / 15.0, abs=1e-12)
+    assert res.median_diff == pytest.approx(2.0)
+    assert not res.rejected
+
+
+def test_all_same_sign_n12_gives_paper_minimum_p():
+    # The paper's 4.88e-4 is the exact two-sided minimum for n = 12: 2 / 2**12.
+    a = np.arange(12.0)
+    res = paired_test(a, a + np.arange(1.0, 13.0))
+    assert res.p_value == pytest.approx(2.0 / 4096.0, rel=1e-9)
+    assert res.rank_biserial == pytest.approx(1.0)
+    assert res.rejected
+
+
+def test_all_zero_differences_no_crash():
+    res = paired_test([1.0, 2.0, 3.0], [1.0, 2.0, 3.0])
+    assert res.p_value == 1.0 and res.note == "no difference" and res.rank_biserial == 0.0
+    assert not res.rejected
+
+
+def test_nan_pairs_dropped_and_empty():
+    res = paired_test([1.0, math.nan, 3.0], [2.0, 5.0, math.nan])
+    assert res.n == 1
+    empty = paired_test([], [])
+    assert empty.n == 0 and math.isnan(empty.p_value) and empty.note == "no pairs"
+    with pytest.raises(ValueError, match="shape"):
+        paired_test([1.0], [1.0, 2.0])
+
+
+def test_rank_biserial_ties_and_sign():
+    # |d| = 1, 1, 2 -> ranks 1.5, 1.5, 3; T+ = 3, T- = 3 -> 0.
+    assert rank_biserial([1.0, 1.0, -2.0]) == pytest.approx(0.0)
+    assert rank_biserial([-1.0, -2.0]) == pytest.approx(-1.0)
+    assert rank_biserial([0.0, 0.0]) == 0.0
+
+
+def test_paper_table_matches_design_notes():
+    ps = [h.paper_p for h in PAPER_HYPOTHESES]
+    assert ps == [0.0269, 0.0269, 4.88e-4, 0.33, 0.56, 0.0093, 0.62, 0.17, 0.10, 0.51, 0.034, 4.88e-4, 0.8125, 0.0938]
+
+
+def _rows(n_ops=6):
+    rows = []
+    for op in range(n_ops):
+        for cond, ctrl, t in [
+            ("manual", "manual", 10.0),
+            ("bsc", "qp", 11.0),
+            ("delay_2.0", "qp", 15.0 + op),
+            ("bsc", "linear", 11.0),
+            ("delay_2.0", "linear", 15.0 + op),
+        ]:
+            rows.append(
+                {
+                    "study": "validation",
+                    "operator": op,
+                    "scenario": "doorway",
+                    "condition": cond,
+                    "controller": ctrl,
+                    "seed": op * 10 + len(cond),
+                    "time_s": t,
+                    "distance_m": 5.0,
+                    "collisions": 0,
+                    "robot_at_fault_collisions": 0,
+                    "min_clearance_m": 0.2,
+                    "operator_deviation": 0.1 if ctrl == "qp" else 0.2,
+                    "error": "",
+                    "success": True,
+                }
+            )
+    return rows
+
+
+def test_paper_hypotheses_and_controller_comparisons_on_rows():
+    rows = _rows()
+    hyps = paper_hypotheses(rows, ["qp", "linear"])
+    h = next(x for x in hyps if x["condition"] == "delay_2.0" and x["metric"] == "time_s" and x["controller"] == "qp")
+    assert h["n"] == 6 and h["p_value"] == pytest.approx(2 / 64) and h["rejected"] and h["agrees"]
+    d = next(x for x in hyps if x["condition"] == "delay_2.0" and x["metric"] == "distance_m")
+    assert d["p_value"] == 1.0 and d["note"] == "no difference"
+    none = next(x for x in hyps if x["condition"] == "delay_0.5")
+    assert none["n"] == 0 and not none["agrees"]
+    comps = controller_comparisons(rows, "validation", others=["linear"])
+    dev = next(c for c in comps if c["metric"] == "operator_deviation")
+    assert dev["n"] == 12 and dev["median_diff"] == pytest.approx(0.1) and dev["rank_biserial"] == pytest.approx(1.0)
+    col = next(c for c in comps if c["metric"] == "collisions")
+    assert col["p_value"] == 1.0
+
+
+def test_seeds_pair_controllers_and_order_is_a_permutation():
+    specs = plan_validation(("qp", "linear"), n_operators=3, seed=7, operators_fn=fake_operators)
+    assert len(specs) == 3 * (1 + 7 * 2)
+    by = {}
+    for s in specs:
+        by.setdefault((s.operator, s.condition.name), set()).add(s.seed)
+        assert s.seed == derive_seed("validation", 7, s.operator, s.condition.name)
+    assert all(len(v) == 1 for v in by.values())  # the controller does not change the seed
+    assert len({next(iter(v)) for v in by.values()}) == len(by)  # distinct per (operator, condition)
+    for op in range(3):
+        orders = {s.condition.name: s.order for s in specs if s.operator == op}
+        assert sorted(orders.values()) == list(range(1, len(VALIDATION_CONDITIONS) + 1))
+    again = plan_validation(("qp", "linear"), n_operators=3, seed=7, operators_fn=fake_operators)
+    assert [(s.seed, s.order) for s in again] == [(s.seed, s.order) for s in specs]
+
+
+def test_dynamic_plan_split_and_disturbance():
+    specs = plan_dynamic(("qp",), n_operators=14, seed=0, operators_fn=fake_operators)
+    assert len(specs) == 28
+    assert sum(1 for s in specs if s.scenario == "construction" and s.controller == "qp") == 7
+    assert all(s.condition.delay_range_s == (0.5, 1.5) and s.condition.drift_rad_per_s == 0.1 for s in specs)
+
+
+def test_parse_controllers():
+    assert parse_controllers("qp, linear,qp") == ("qp", "linear")
+    with pytest.raises(ValueError, match="linear-angular"):
+        parse_controllers("qp,lqr")
