@@ -104,7 +104,8 @@ class DaqpBackend(QPBackend):
                 self._shape = None
                 return None, f"setup_failed_{_DAQP_STATUS.get(int(flag), flag)}", time.perf_counter() - t0
         else:
-            self._model.update(H=P, f=q, A=Aall, bupper=bu, blower=bl, sense=self._sense.copy())
+            # sense is not passed again: DAQP keeps the last active set as a warm start
+            self._model.update(H=P, f=q, A=Aall, bupper=bu, blower=bl)
         x, _f, flag, _info = self._model.solve()
         dt = time.perf_counter() - t0
         status = _DAQP_STATUS.get(int(flag), f"daqp_exitflag_{int(flag)}")

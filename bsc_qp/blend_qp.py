@@ -50,7 +50,6 @@ from .tasks import (
     N_X,
     AccelerationLimits,
     BlendedPrimaryTask,
-    NonholonomicConstraint,
     ObstacleBarrier,
     OperatorFidelityTask,
     SmoothnessTask,
@@ -182,7 +181,7 @@ class BlendedQPController(SharedController):
         self.backend_name = backend if isinstance(backend, str) else backend.name
         self._backend = make_backend(backend, **(backend_options or {}))
         self._backend2 = make_backend(backend, **(backend_options or {})) if isinstance(backend, str) else backend
-        self._equalities = (NonholonomicConstraint(),)
+        # equality rows: the robot model's nonholonomic rows (tasks.NonholonomicConstraint)
         self._inequalities: tuple[Any, ...] = (VelocityLimits(), AccelerationLimits())
         if obstacle_barrier is not None:
             self._inequalities += (obstacle_barrier,)
@@ -190,23 +189,24 @@ class BlendedQPController(SharedController):
         self._needs_stage2 = priority == "strict" and bool(np.any(self._free)) and len(self.secondary) > 0
         # one fixed-shape buffer set, reused every tick
         me = robot.equality_rows(0.0)[0].shape[0]
-        mi = sum(self._rows_of(c) for c in self._inequalities)
+        self._row_slices: list[tuple[Any, slice]] = []
+        labels: list[str] = []
+        mi = 0
+        for con in self._inequalities:
+            k = con.n_rows(robot)
+            self._row_slices.append((con, slice(mi, mi + k)))
+            labels.extend(con.labels(robot))
+            mi += k
         self._P = np.zeros((N_X, N_X))
         self._q = np.zeros(N_X)
         self._G = np.zeros((mi, N_X))
         self._h = np.zeros(mi)
         self._A = np.zeros((me, N_X))
         self._b = np.zeros(me)
-        self._ineq_labels: tuple[str, ...] = ()
-        self._eq_labels: tuple[str, ...] = ()
+        self._ineq_labels: tuple[str, ...] = tuple(labels)
+        self._eq_labels: tuple[str, ...] = tuple(f"nonholonomic_{i}" for i in range(me))
+        self._slack_row = labels.index("slack_nonneg") if "slack_nonneg" in labels else -1
         self.fail_next_solve = False  # test hook: the next solve reports a backend failure
-
-    def _rows_of(self, constraint: Any) -> int:
-        if isinstance(constraint, ObstacleBarrier):
-            return constraint.n_rows
-        if isinstance(constraint, VelocityLimits):
-            return self.robot.velocity_rows()[0].shape[0]
-        return 2 * self.robot.n_u
 
     # ------------------------------------------------------------------ QP
     def _context(
@@ -242,46 +242,27 @@ class BlendedQPController(SharedController):
         )
 
     def _assemble(self, ctx: TickContext) -> None:
-        """Fill the preallocated P, q, G, h, A, b of stage 1."""
+        """Fill the preallocated P, q, G, h, A, b of stage 1 in place."""
         P, q = self._P, self._q
         P.fill(0.0)
-        H, c = self.primary.compute_qp_objective(ctx)
-        P[:3, :3] = H
-        q[:3] = c
+        q.fill(0.0)
+        self.primary.add_qp_objective(ctx, P, q)
         if self.priority == "weighted":
             for task in self.secondary:
-                H, c = task.compute_qp_objective(ctx)
-                P[:3, :3] += H
-                q[:3] += c
+                task.add_qp_objective(ctx, P, q)
         P[0, 0] += _REG
         P[1, 1] += _REG
         P[2, 2] += _REG
         barrier = self.obstacle_barrier
         P[3, 3] = barrier.slack_quadratic if barrier is not None else 1.0
         q[3] = barrier.slack_linear if barrier is not None else 0.0
-        row = 0
-        labels: list[str] = []
-        for con in self._inequalities:
-            G, h, lab = con.compute_qp_inequalities(ctx)
-            k = G.shape[0]
-            self._G[row : row + k] = G
-            self._h[row : row + k] = h
-            labels.extend(lab)
-            row += k
-        if len(labels) != len(self._ineq_labels):
-            self._ineq_labels = tuple(labels)
-        else:
-            self._ineq_labels = tuple(labels)
-        row = 0
-        eq_labels: list[str] = []
-        for con in self._equalities:
-            A, b, lab = con.compute_qp_equalities(ctx)
-            k = A.shape[0]
-            self._A[row : row + k] = A
-            self._b[row : row + k] = b
-            eq_labels.extend(lab)
-            row += k
-        self._eq_labels = tuple(eq_labels)
+        G, h = self._G, self._h
+        for con, rows in self._row_slices:
+            con.fill_qp_inequalities(ctx, G[rows], h[rows])
+        if self._A.shape[0]:
+            A3, b = self.robot.equality_rows(ctx.pose.theta)
+            self._A[:, :3] = A3
+            self._b[:] = b
 
     def build_qp(
         self,
@@ -404,7 +385,7 @@ class BlendedQPController(SharedController):
             stages = 2
             if status2 not in ("optimal",):
                 status = f"{status}; {status2}"
-        if x is None or not np.all(np.isfinite(x)):
+        if x is None or not np.isfinite(x).all():
             u = robot.brake(ctx.u_prev, dt)
             return ControlResult(
                 command=robot.u_to_twist(u),
@@ -417,7 +398,6 @@ class BlendedQPController(SharedController):
                 stage=stages,
             )
         u = ctx.K @ x[:3]
-        gap = self._h - self._G @ x
         if not robot.is_within_limits(u, ctx.u_prev, dt, tol=1e-6) or (
             self._A.shape[0] and float(np.max(np.abs(self._A @ x - self._b))) > 1e-6
         ):
@@ -435,7 +415,8 @@ class BlendedQPController(SharedController):
         # remove round-off beyond the limits (no-op for a feasible answer)
         u = robot.saturate(u, ctx.u_prev, dt)
         labels = self._ineq_labels
-        active = tuple(labels[i] for i in np.flatnonzero(gap <= _ACTIVE_TOL) if labels[i] != "slack_nonneg")
+        gap = self._h - self._G @ x
+        active = tuple(labels[i] for i in np.flatnonzero(gap <= _ACTIVE_TOL) if i != self._slack_row)
         slack = float(max(x[3], 0.0))
         return ControlResult(
             command=robot.u_to_twist(u),

@@ -183,18 +183,24 @@ class SharedController:
         if goal is None:
             g = None
         else:
-            g = np.asarray(goal, dtype=float)
+            try:
+                g = np.asarray(goal, dtype=float)
+            except (TypeError, ValueError):
+                raise _BadInput("goal", goal, "expected two numbers (x, y)") from None
             if g.shape != (2,):
                 raise _BadInput("goal", goal, f"expected shape (2,), got {g.shape}")
-            if not np.all(np.isfinite(g)):
+            if not (math.isfinite(g[0]) and math.isfinite(g[1])):
                 raise _BadInput("goal", goal, "contains NaN or inf")
         if obstacles is None:
             obs = EMPTY_OBSTACLES
         else:
-            obs = np.asarray(obstacles, dtype=float)
+            try:
+                obs = np.asarray(obstacles, dtype=float)
+            except (TypeError, ValueError):
+                raise _BadInput("obstacles", obstacles, "expected an (N, 2) array of numbers") from None
             if obs.ndim != 2 or obs.shape[1] != 2:
                 raise _BadInput("obstacles", obstacles, f"expected shape (N, 2), got {obs.shape}")
-            if not np.all(np.isfinite(obs)):
+            if not np.isfinite(obs).all():
                 raise _BadInput("obstacles", obstacles, "contains NaN or inf")
         try:
             dtf = float(dt)
@@ -289,8 +295,8 @@ class SharedController:
     def _clearance(self, obstacles_in_robot: np.ndarray) -> float:
         if obstacles_in_robot.shape[0] == 0:
             return math.inf
-        d2 = np.einsum("ij,ij->i", obstacles_in_robot, obstacles_in_robot)
-        return math.sqrt(float(d2.min())) - self.robot.radius
+        x, y = obstacles_in_robot[:, 0], obstacles_in_robot[:, 1]
+        return math.sqrt(float((x * x + y * y).min())) - self.robot.radius
 
     def _fallback(self, dt: float, status: str, reason: str, t0: float) -> ControlResult:
         u = self.robot.brake(self._u_prev, dt)

@@ -38,6 +38,7 @@ __all__ = [
     "HeadingTask",
     "NonholonomicConstraint",
     "VelocityLimits",
+    "InequalityConstraint",
     "AccelerationLimits",
     "ObstacleBarrier",
     "N_X",
@@ -113,6 +114,12 @@ class Task:
         ref = self.reference(ctx)
         return np.diag(self.weights), -self.weights * ref
 
+    def add_qp_objective(self, ctx: TickContext, P: np.ndarray, q: np.ndarray) -> None:
+        """Add this task's (H, c) to the top-left 3 x 3 block of ``P`` and to ``q[:3]`` in place."""
+        H, c = self.compute_qp_objective(ctx)
+        P[:3, :3] += H
+        q[:3] += c
+
 
 class BlendedPrimaryTask(Task):
     r"""Primary task: track the blended reference :math:`(1-\alpha)\dot p_u + \alpha \dot p_a`.
@@ -131,6 +138,13 @@ class BlendedPrimaryTask(Task):
 
     def reference(self, ctx: TickContext) -> np.ndarray:
         return ctx.xi_ref
+
+    def add_qp_objective(self, ctx: TickContext, P: np.ndarray, q: np.ndarray) -> None:
+        w, ref = self.weights, ctx.xi_ref
+        P[0, 0] += w[0]
+        P[1, 1] += w[1]
+        P[2, 2] += w[2]
+        q[:3] -= w * ref
 
 
 class OperatorFidelityTask(Task):
@@ -218,6 +232,29 @@ class HeadingTask(Task):
 
 
 # ----------------------------------------------------------------- constraints
+class InequalityConstraint:
+    """Base of the inequality constraints: a fixed number of rows ``G x <= h`` per tick."""
+
+    def n_rows(self, robot: RobotModel) -> int:
+        """Rows this constraint emits for ``robot`` (the same every tick)."""
+        raise NotImplementedError
+
+    def labels(self, robot: RobotModel) -> tuple[str, ...]:
+        """Name of each row."""
+        raise NotImplementedError
+
+    def fill_qp_inequalities(self, ctx: TickContext, G: np.ndarray, h: np.ndarray) -> None:
+        """Write the rows into ``G`` (n_rows x 4, all zero on entry... or holding last tick's rows) and ``h``."""
+        raise NotImplementedError
+
+    def compute_qp_inequalities(self, ctx: TickContext) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
+        """(G, h, labels) of this tick as new arrays."""
+        m = self.n_rows(ctx.robot)
+        G, h = np.zeros((m, N_X)), np.zeros(m)
+        self.fill_qp_inequalities(ctx, G, h)
+        return G, h, self.labels(ctx.robot)
+
+
 class NonholonomicConstraint:
     """Equality rows A(theta) xi = 0 of the robot model (none for a holonomic base)."""
 
@@ -228,27 +265,43 @@ class NonholonomicConstraint:
         return A, b, tuple(f"nonholonomic_{i}" for i in range(A3.shape[0]))
 
 
-class VelocityLimits:
+class VelocityLimits(InequalityConstraint):
     """Speed and wheel-speed rows of the model, G_u K(theta) xi <= h_u."""
 
-    def compute_qp_inequalities(self, ctx: TickContext) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
-        Gu, hu, labels = ctx.robot.velocity_rows()
-        G = np.zeros((Gu.shape[0], N_X))
-        G[:, :3] = Gu @ ctx.K
-        return G, hu.copy(), labels
+    def n_rows(self, robot: RobotModel) -> int:
+        return robot.velocity_rows()[0].shape[0]
+
+    def labels(self, robot: RobotModel) -> tuple[str, ...]:
+        return robot.velocity_rows()[2]
+
+    def fill_qp_inequalities(self, ctx: TickContext, G: np.ndarray, h: np.ndarray) -> None:
+        Gu, hu, _ = ctx.robot.velocity_rows()
+        np.matmul(Gu, ctx.K, out=G[:, :3])
+        G[:, 3] = 0.0
+        h[:] = hu
 
 
-class AccelerationLimits:
+class AccelerationLimits(InequalityConstraint):
     """Rows |K(theta) xi - u_prev| <= a_max dt."""
 
-    def compute_qp_inequalities(self, ctx: TickContext) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
-        Gu, hu, labels = ctx.robot.acceleration_rows(ctx.u_prev, ctx.dt)
-        G = np.zeros((Gu.shape[0], N_X))
-        G[:, :3] = Gu @ ctx.K
-        return G, hu, labels
+    def n_rows(self, robot: RobotModel) -> int:
+        return 2 * robot.n_u
+
+    def labels(self, robot: RobotModel) -> tuple[str, ...]:
+        return robot.acceleration_rows(np.zeros(robot.n_u), 1.0)[2]
+
+    def fill_qp_inequalities(self, ctx: TickContext, G: np.ndarray, h: np.ndarray) -> None:
+        n = ctx.robot.n_u
+        K = ctx.K
+        G[:n, :3] = K
+        np.negative(K, out=G[n:, :3])
+        G[:, 3] = 0.0
+        step = ctx.robot.accel_bounds() * ctx.dt
+        np.add(ctx.u_prev, step, out=h[:n])
+        np.subtract(step, ctx.u_prev, out=h[n:])
 
 
-class ObstacleBarrier:
+class ObstacleBarrier(InequalityConstraint):
     r"""Discrete-time control-barrier half-planes from obstacle points in the robot frame.
 
     For an obstacle point :math:`p_i` (robot frame) the barrier is the gap
@@ -271,7 +324,8 @@ class ObstacleBarrier:
     so the yaw rate does not enter. To keep a fixed QP shape, at most
     ``max_points`` rows are emitted: the nearest point in each of
     ``max_points`` equal angular sectors, among points whose gap is below
-    ``influence_m``; unused rows are ``0 x <= 1``.
+    ``influence_m`` (all of them, in input order, when there are no more than
+    ``max_points``); unused rows are ``0 x <= 1``.
 
     Args:
         safety_distance_m: delta [m], kept between footprint and obstacles.
@@ -327,47 +381,48 @@ class ObstacleBarrier:
             return self.decay_rate_per_s
         return 0.9 * robot.max_linear_accel / robot.max_linear
 
-    @property
-    def n_rows(self) -> int:
+    def n_rows(self, robot: RobotModel | None = None) -> int:
         """Rows emitted per tick (barrier rows plus the slack's sign row)."""
         return self.max_points + 1
 
+    def labels(self, robot: RobotModel | None = None) -> tuple[str, ...]:
+        return self._labels
+
     def select_points(self, obstacles_in_robot: np.ndarray, radius: float) -> np.ndarray:
         """Points that get a row: nearest per angular sector within the influence range, (M, 2)."""
-        pts = obstacles_in_robot
+        return self._select(obstacles_in_robot, radius)[0]
+
+    def _select(self, pts: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
         if pts.shape[0] == 0:
-            return pts
-        dist = np.sqrt(np.einsum("ij,ij->i", pts, pts))
-        keep = (dist > 1e-9) & (dist - radius - self.safety_distance_m <= self.influence_m)
-        if not np.any(keep):
-            return pts[:0]
-        pts, dist = pts[keep], dist[keep]
+            return pts, np.zeros(0)
+        dist = np.sqrt(pts[:, 0] * pts[:, 0] + pts[:, 1] * pts[:, 1])
+        keep = (dist > 1e-9) & (dist <= radius + self.safety_distance_m + self.influence_m)
+        if not keep.all():
+            pts, dist = pts[keep], dist[keep]
         if pts.shape[0] <= self.max_points:
-            return pts[np.argsort(dist, kind="stable")]
+            return pts, dist
         ang = np.arctan2(pts[:, 1], pts[:, 0])
         scale = self.max_points / (2.0 * math.pi)
         sector = np.minimum(((ang + math.pi) * scale).astype(np.int64), self.max_points - 1)
         order = np.lexsort((dist, sector))
         _, first = np.unique(sector[order], return_index=True)
         chosen = order[first]
-        return pts[chosen[np.argsort(dist[chosen], kind="stable")]]
+        return pts[chosen], dist[chosen]
 
-    def compute_qp_inequalities(self, ctx: TickContext) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
+    def fill_qp_inequalities(self, ctx: TickContext, G: np.ndarray, h: np.ndarray) -> None:
         m = self.max_points
-        G = np.zeros((m + 1, N_X))
-        h = np.ones(m + 1)
-        pts = self.select_points(ctx.obstacles_in_robot, ctx.robot.radius)
+        G.fill(0.0)
+        h.fill(1.0)
+        pts, dist = self._select(ctx.obstacles_in_robot, ctx.robot.radius)
         k = pts.shape[0]
         ctx.extras["barrier_points"] = pts
         if k:
-            dist = np.sqrt(np.einsum("ij,ij->i", pts, pts))
-            n = pts / dist[:, None]
             c, s = math.cos(ctx.pose.theta), math.sin(ctx.pose.theta)
-            G[:k, 0] = c * n[:, 0] - s * n[:, 1]
-            G[:k, 1] = s * n[:, 0] + c * n[:, 1]
+            # unit normals rotated into the world frame: R(theta) n
+            np.matmul(pts, np.array([[c, s], [-s, c]]), out=G[:k, :2])
+            G[:k, :2] /= dist[:, None]
             G[:k, 3] = -1.0
             gamma = min(1.0, self.decay_rate(ctx.robot) * ctx.dt)
-            h[:k] = gamma * (dist - ctx.robot.radius - self.safety_distance_m) / ctx.dt
+            np.multiply(dist - (ctx.robot.radius + self.safety_distance_m), gamma / ctx.dt, out=h[:k])
         G[m, 3] = -1.0
         h[m] = 0.0
-        return G, h, self._labels

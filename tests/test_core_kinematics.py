@@ -117,3 +117,19 @@ def test_presets_carry_cited_numbers():
     assert "Kobuki" in DifferentialDrive.turtlebot2.__doc__
     jk = DifferentialDrive.jackal()
     assert jk.max_linear == 2.0 and "jackal_control" in DifferentialDrive.jackal.__doc__
+
+
+@given(seed=st.integers(0, 2**32 - 1))
+def test_diff_drive_fast_paths_match_generic_numpy(seed):
+    from bsc_qp.kinematics import RobotModel
+
+    robot = DifferentialDrive.turtlebot2()
+    rng = np.random.default_rng(seed)
+    u_prev = rng.uniform(-1.5, 1.5, 2) * robot.velocity_bounds()
+    u = rng.uniform(-3, 3, 2) * robot.velocity_bounds()
+    dt = float(rng.uniform(0.005, 0.3))
+    np.testing.assert_allclose(robot.clamp_to_velocity_limits(u), RobotModel.clamp_to_velocity_limits(robot, u))
+    np.testing.assert_allclose(robot.saturate(u, u_prev, dt), RobotModel.saturate(robot, u, u_prev, dt), atol=1e-12)
+    np.testing.assert_allclose(robot.brake(u_prev, dt), RobotModel.brake(robot, u_prev, dt))
+    for cand in (u, robot.saturate(u, u_prev, dt)):
+        assert robot.is_within_limits(cand, u_prev, dt) == RobotModel.is_within_limits(robot, cand, u_prev, dt)

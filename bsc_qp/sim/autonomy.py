@@ -226,6 +226,7 @@ class DWAAgent:
         """Forget the route progress, oscillation memory and stuck timers."""
         self._wp_index = 0
         self._detour_side = 0.0
+        self._detour_in_odom: tuple[float, float] | None = None
         self._last_w = 0.0
         self._ref_progress_m = math.inf
         self._stall_s = 0.0
@@ -286,9 +287,27 @@ class DWAAgent:
             tx, ty = self._escape_in_odom
         target = pose.to_local(np.array([[tx, ty]]))[0]
         final_target = (not self.in_recovery) and tx == gx and ty == gy
-        if not self.in_recovery:
-            detour = self._detour(target, self._with_stuck_spots(pose, (tx, ty), pts))
-            if detour is not None:
+        if self.in_recovery:
+            self._detour_in_odom = None
+        else:
+            seen = self._with_stuck_spots(pose, (tx, ty), pts)
+            detour = self._detour(target, seen)
+            if detour is None:
+                self._detour_in_odom = None
+            else:
+                # keep a committed detour point (odometry frame) while it is ahead and in sight
+                kept = self._detour_in_odom
+                if kept is not None:
+                    k_local = pose.to_local(np.array([kept]))[0]
+                    if math.hypot(k_local[0], k_local[1]) > c.waypoint_reached_m and self._visible(
+                        k_local, seen, self._detour_clear_m
+                    ):
+                        detour = k_local
+                    else:
+                        kept = None
+                if kept is None:
+                    w = pose.to_world(detour[None, :])[0]
+                    self._detour_in_odom = (float(w[0]), float(w[1]))
                 target = detour
                 final_target = False
 
@@ -415,8 +434,9 @@ class DWAAgent:
                     break
         return float(wps[best, 0]), float(wps[best, 1])
 
-    def _visible(self, p_robot: np.ndarray, pts: np.ndarray) -> bool:
-        """True when the straight segment from the robot to ``p_robot`` keeps the footprint clear of points."""
+    def _visible(self, p_robot: np.ndarray, pts: np.ndarray, clear_m: float | None = None) -> bool:
+        """True when the segment from the robot to ``p_robot`` stays ``clear_m`` (default: footprint) from points."""
+        clear = self._safe_m if clear_m is None else clear_m
         if len(pts) == 0:
             return True
         L = math.hypot(p_robot[0], p_robot[1])
@@ -426,7 +446,7 @@ class DWAAgent:
         s = np.clip(pts[:, 0] * ux + pts[:, 1] * uy, 0.0, L)
         dx = pts[:, 0] - s * ux
         dy = pts[:, 1] - s * uy
-        return bool(np.min(dx * dx + dy * dy) > self._safe_m * self._safe_m)
+        return bool(np.min(dx * dx + dy * dy) > clear * clear)
 
     def _with_stuck_spots(self, pose: Pose2D, target: tuple[float, float], pts: np.ndarray) -> np.ndarray:
         """Scan points plus rings of virtual points around remembered stuck spots (robot frame).

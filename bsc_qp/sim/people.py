@@ -7,6 +7,8 @@ the loop. A person **waits** while the robot stands in their way (inside a
 corridor one body-plus-robot wide ahead of them, closer than ``yield_gap_m``
 surface to surface), as people do around a robot; so a person never walks into
 a robot that stays still, and contacts with people are the robot's doing.
+After waiting ``turn_back_s`` a person turns round and walks their loop the
+other way (so a robot and a person facing each other never deadlock).
 
 The person only computes where to be; :class:`bsc_qp.sim.world.World` moves
 a kinematic pymunk body there each physics step, so contacts stay real.
@@ -28,9 +30,13 @@ class WalkingPerson:
     Args:
         route: The placed route (waypoints [m], speed [m/s], radius [m], start offset [m]).
         yield_gap_m: Wait while the robot is ahead closer than this, surface to surface [m].
+        turn_back_s: After waiting this long, turn round [s].
     """
 
-    def __init__(self, route: PersonRoute, yield_gap_m: float = 0.6) -> None:
+    def __init__(self, route: PersonRoute, yield_gap_m: float = 0.6, turn_back_s: float = 1.5) -> None:
+        self.turn_back_s = turn_back_s
+        self.direction = 1.0  # +1: along the loop, -1: reversed
+        self._waited_s = 0.0
         self.route = route
         self.radius_m = route.radius_m
         self.speed_m_s = route.speed_m_s
@@ -66,13 +72,16 @@ class WalkingPerson:
         return self.position_at(self.s_m)
 
     def heading(self) -> tuple[float, float]:
-        """Unit walking direction of the current loop segment."""
+        """Unit walking direction (current loop segment, current walking direction)."""
         if self.length_m <= 0.0:
             return (1.0, 0.0)
-        i = self._segment(self.s_m % self.length_m)
+        s = self.s_m % self.length_m
+        if self.direction < 0.0:
+            s = (s - 1e-9) % self.length_m  # at a vertex, walking back means the previous segment
+        i = self._segment(s)
         p, q = self._loop[i], self._loop[i + 1]
-        n = self._seg_len[i]
-        return ((q[0] - p[0]) / n, (q[1] - p[1]) / n) if n > 0 else (1.0, 0.0)
+        n = self._seg_len[i] * self.direction
+        return ((q[0] - p[0]) / n, (q[1] - p[1]) / n) if n != 0 else (1.0, 0.0)
 
     def advance(self, dt: float, robot_xy: tuple[float, float], robot_radius_m: float) -> tuple[float, float]:
         """Walk for ``dt`` seconds unless the robot is in the way; returns the new target position [m]."""
@@ -83,6 +92,13 @@ class WalkingPerson:
         lateral = abs(-rx * hy + ry * hx)
         reach = self.radius_m + robot_radius_m
         self.waiting = bool(ahead > 0.0 and lateral < reach + 0.1 and ahead < reach + self.yield_gap_m)
-        if not self.waiting and self.length_m > 0:
-            self.s_m = (self.s_m + self.speed_m_s * dt) % self.length_m
+        if self.waiting:
+            self._waited_s += dt
+            if self._waited_s >= self.turn_back_s:
+                self.direction = -self.direction
+                self._waited_s = 0.0
+        else:
+            self._waited_s = 0.0
+            if self.length_m > 0:
+                self.s_m = (self.s_m + self.direction * self.speed_m_s * dt) % self.length_m
         return self.position

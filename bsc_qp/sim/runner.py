@@ -289,7 +289,6 @@ def run_episode(
     scen = load_scenario(scenario)
     robot = scen.robot_model()
     dt = 1.0 / control_hz
-    dt_phys = dt / substeps
     n_ticks = int(math.ceil(scen.time_limit_s * control_hz - 1e-9))
 
     ss = np.random.SeedSequence(seed)
@@ -360,12 +359,7 @@ def run_episode(
         cmd: Twist = res.command
         t5 = clock()
         world.set_command(cmd)
-        clear_tick = math.inf
-        for _ in range(substeps):
-            world.step(dt_phys)
-            c = world.clearance()
-            if c < clear_tick:
-                clear_tick = c
+        clear_tick = world.advance(dt, substeps)
         t6 = clock()
         min_clear = min(min_clear, clear_tick)
         rows["t"].append(t)

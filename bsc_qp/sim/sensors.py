@@ -84,6 +84,10 @@ class LaserScanner:
             :, None
         ]
         self._seg_r = world.segments_r
+        self._n_seg = len(a)
+        self._circ_c = world.circles_c
+        self._circ_r2 = world.circles_r**2
+        self._inf_beams = np.full(len(self.angles_rad), np.inf)
 
     def ranges(self, pose: Pose2D, rng: np.random.Generator | None = None) -> np.ndarray:
         """Range per beam [m] (``inf`` for no hit), noise added when ``rng`` is given."""
@@ -105,39 +109,36 @@ class LaserScanner:
     # ------------------------------------------------------------------ backends
     def _ranges_numpy(self, pose: Pose2D) -> np.ndarray:
         c, s = math.cos(pose.theta), math.sin(pose.theta)
-        dx = c * self._dir_robot[:, 0] - s * self._dir_robot[:, 1]  # (B,)
-        dy = s * self._dir_robot[:, 0] + c * self._dir_robot[:, 1]
+        dr = self._dir_robot
+        dx = c * dr[:, 0] - s * dr[:, 1]  # (B,) beam directions, map frame
+        dy = s * dr[:, 0] + c * dr[:, 1]
         ox, oy = pose.x, pose.y
-        best = np.full(len(dx), np.inf)
-        if len(self._seg_a):
-            # offset each segment toward the sensor by its half thickness
-            pa = self._seg_a
-            n = self._seg_n
-            side = np.sign((ox - pa[:, 0]) * n[:, 0] + (oy - pa[:, 1]) * n[:, 1])
-            ax = pa[:, 0] + side * self._seg_r * n[:, 0]
-            ay = pa[:, 1] + side * self._seg_r * n[:, 1]
-            ex, ey = self._seg_e[:, 0], self._seg_e[:, 1]
-            wx, wy = ax - ox, ay - oy  # (S,)
-            denom = dx[:, None] * ey[None, :] - dy[:, None] * ex[None, :]  # cross(d, e)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                t = (wx * ey - wy * ex)[None, :] / denom
-                u = (wx[None, :] * dy[:, None] - wy[None, :] * dx[:, None]) / denom
-            ok = (t >= 0.0) & (u >= 0.0) & (u <= 1.0)
-            best = np.minimum(best, np.where(ok, t, np.inf).min(axis=1))
-        cc = self.world.circles_c
-        cr = self.world.circles_r
-        if len(self.world.people):
-            cc = np.vstack((cc, self.world.people_positions()))
-            cr = np.concatenate((cr, self.world.people_radius_m))
-        if len(cc):
-            mx, my = ox - cc[:, 0], oy - cc[:, 1]  # (C,)
-            bq = dx[:, None] * mx[None, :] + dy[:, None] * my[None, :]  # (B, C)
-            cq = mx * mx + my * my - cr * cr
-            disc = bq * bq - cq[None, :]
-            with np.errstate(invalid="ignore"):
+        best = self._inf_beams.copy()
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if self._n_seg:
+                # each segment offset toward the sensor by its half thickness
+                n = self._seg_n
+                side_r = np.sign((ox - self._seg_a[:, 0]) * n[:, 0] + (oy - self._seg_a[:, 1]) * n[:, 1]) * self._seg_r
+                wx = self._seg_a[:, 0] + side_r * n[:, 0] - ox  # (S,)
+                wy = self._seg_a[:, 1] + side_r * n[:, 1] - oy
+                ex, ey = self._seg_e[:, 0], self._seg_e[:, 1]
+                inv = 1.0 / (np.outer(dx, ey) - np.outer(dy, ex))  # 1 / cross(d, e), (B, S)
+                t = (wx * ey - wy * ex) * inv
+                u = (np.outer(dy, wx) - np.outer(dx, wy)) * inv
+                t[(t < 0.0) | (u < 0.0) | (u > 1.0)] = np.inf
+                np.minimum(best, t.min(axis=1), out=best)
+            cc = self._circ_c
+            cr2 = self._circ_r2
+            if self.world.people:
+                cc = np.vstack((cc, self.world.people_positions()))
+                cr2 = np.concatenate((cr2, self.world.people_radius_m**2))
+            if len(cc):
+                mx, my = ox - cc[:, 0], oy - cc[:, 1]  # (C,)
+                bq = np.outer(dx, mx) + np.outer(dy, my)  # (B, C)
+                disc = bq * bq - (mx * mx + my * my - cr2)
                 t = -bq - np.sqrt(disc)
-            ok = (disc >= 0.0) & (t >= 0.0)
-            best = np.minimum(best, np.where(ok, t, np.inf).min(axis=1))
+                t[~(t >= 0.0)] = np.inf  # also drops NaN (no hit)
+                np.minimum(best, t.min(axis=1), out=best)
         return best
 
     def _ranges_pymunk(self, pose: Pose2D) -> np.ndarray:

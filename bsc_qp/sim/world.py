@@ -164,8 +164,15 @@ class World:
         self.segments_a = np.array(seg_a, dtype=float).reshape(-1, 2)
         self.segments_b = np.array(seg_b, dtype=float).reshape(-1, 2)
         self.segments_r = np.array(seg_r, dtype=float)
-        self.circles_c = np.array([c.center for c in layout.circles], dtype=float).reshape(-1, 2)
-        self.circles_r = np.array([c.radius_m for c in layout.circles], dtype=float)
+        # Round wall ends: pymunk segments have radius-r caps; the scanner sees them as circles.
+        caps: dict[tuple[float, float], float] = {}
+        for w in layout.walls:
+            for end in (w.a, w.b):
+                key = (float(end[0]), float(end[1]))
+                caps[key] = max(caps.get(key, 0.0), 0.5 * w.thickness_m)
+        cap_c = sorted(caps)
+        self.circles_c = np.array([c.center for c in layout.circles] + cap_c, dtype=float).reshape(-1, 2)
+        self.circles_r = np.array([c.radius_m for c in layout.circles] + [caps[k] for k in cap_c], dtype=float)
 
         # --- collisions
         self.collision_events: list[CollisionEvent] = []
@@ -256,22 +263,48 @@ class World:
         return np.array([(b.position.x, b.position.y) for b in self.people_bodies], dtype=float)
 
     # ------------------------------------------------------------------ stepping
-    def step(self, dt: float) -> None:
-        """Advance physics by one step of ``dt`` seconds (use a fixed small dt, e.g. 0.01 s)."""
+    def _update_people(self, dt: float) -> None:
+        """Point every person's velocity at where they will be ``dt`` seconds from now."""
+        rp = self.robot_body.position
+        rxy = (rp.x, rp.y)
+        radius = self.robot.radius
+        for person, pbody in zip(self.people, self.people_bodies, strict=True):
+            tx, ty = person.advance(dt, rxy, radius)
+            pos = pbody.position
+            pbody.velocity = ((tx - pos.x) / dt, (ty - pos.y) / dt)
+
+    def _physics_step(self, dt: float) -> None:
         robot = self.robot
         dv = robot.max_linear_accel * dt
         dw = robot.max_angular_accel * dt
         self._v += min(max(self._cmd_v - self._v, -dv), dv)
         self._w += min(max(self._cmd_w - self._w, -dw), dw)
-        body = self.robot_body
-        if self.people:
-            rp = body.position
-            rxy = (rp.x, rp.y)
-            for person, pbody in zip(self.people, self.people_bodies, strict=True):
-                tx, ty = person.advance(dt, rxy, robot.radius)
-                pbody.velocity = ((tx - pbody.position.x) / dt, (ty - pbody.position.y) / dt)
         self.space.step(dt)
         self.t += dt
+
+    def step(self, dt: float) -> None:
+        """Advance physics by one step of ``dt`` seconds (use a fixed small dt, e.g. 0.01 s)."""
+        if self.people:
+            self._update_people(dt)
+        self._physics_step(dt)
+
+    def advance(self, dt: float, substeps: int) -> float:
+        """Advance ``dt`` seconds in ``substeps`` physics steps; returns the min clearance over them [m].
+
+        People decide once per call (they react at the control rate) and walk
+        at constant velocity through the substeps; the robot's velocity
+        tracking and the contacts run every substep.
+        """
+        if self.people:
+            self._update_people(dt)
+        h = dt / substeps
+        best = math.inf
+        for _ in range(substeps):
+            self._physics_step(h)
+            c = self.clearance()
+            if c < best:
+                best = c
+        return best
 
     def clearance(self, max_distance_m: float = 20.0) -> float:
         """Distance [m] from the robot footprint's edge to the nearest wall, obstacle or person surface.
