@@ -10,6 +10,11 @@ persistent backends set up once and only update data afterwards.
 * ``"osqp"``: OSQP's own object with a dense sparsity pattern, ``update()`` of
   the values, warm start, eps 1e-7 and solution polishing (so it agrees with
   DAQP to ~1e-8; at its defaults OSQP is off by ~1e-2).
+* ``"casadi"``: CasADi's ``conic`` interface to DAQP (or ``"casadi:PLUGIN"``,
+  e.g. ``casadi:qpoases``), called through ``Function.buffer()`` on
+  preallocated column-major arrays: no Python-side conversion per call.
+  CasADi gives no status through the buffer call, so the answer is checked
+  against every row instead (violation > 1e-7 = failure).
 * ``"qpsolvers:NAME"`` (or a bare NAME known to qpsolvers, e.g. ``"quadprog"``,
   ``"clarabel"``): ``qpsolvers.solve_problem`` per call; slow, for comparison.
 """
@@ -23,7 +28,15 @@ import numpy as np
 
 from .exceptions import UnknownBackend
 
-__all__ = ["QPBackend", "DaqpBackend", "OsqpBackend", "QpsolversBackend", "make_backend", "available_backends"]
+__all__ = [
+    "QPBackend",
+    "DaqpBackend",
+    "OsqpBackend",
+    "CasadiBackend",
+    "QpsolversBackend",
+    "make_backend",
+    "available_backends",
+]
 
 _BIG = 1.0e30  # DAQP's "no bound" value (its fval_bound default)
 
@@ -173,6 +186,78 @@ class OsqpBackend(QPBackend):
         return np.asarray(res.x, dtype=float), status, dt
 
 
+class CasadiBackend(QPBackend):
+    """CasADi ``conic`` (DAQP plugin by default) through ``Function.buffer()``.
+
+    Args:
+        plugin: CasADi conic plugin name (``"daqp"``, ``"qpoases"``, ``"osqp"``, ``"highs"``).
+        feasibility_tol: An answer breaking a row by more than this counts as a failure.
+    """
+
+    def __init__(self, plugin: str = "daqp", feasibility_tol: float = 1e-7, **options: Any) -> None:
+        import casadi
+
+        self._ca = casadi
+        self.plugin = plugin
+        self.name = f"casadi:{plugin}"
+        self._tol = feasibility_tol
+        self._options = {"error_on_fail": False, **options}
+        if plugin == "qpoases":
+            self._options.setdefault("printLevel", "none")
+        self._shape: tuple[int, int, int] | None = None
+
+    def _setup(self, n: int, m: int) -> None:
+        ca = self._ca
+        f = ca.conic("bsc_qp", self.plugin, {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(m, n)}, self._options)
+        self._f = f
+        self._H = np.zeros((n, n), order="F")
+        self._g = np.zeros(n)
+        self._M = np.zeros((m, n), order="F")
+        self._lba = np.zeros(m)
+        self._uba = np.zeros(m)
+        self._lbx = np.full(n, -np.inf)
+        self._ubx = np.full(n, np.inf)
+        self._x = np.zeros(n)
+        buf, trigger = f.buffer()
+        self._views = []
+        for key, arr in (("h", self._H), ("g", self._g), ("a", self._M), ("lba", self._lba), ("uba", self._uba),
+                         ("lbx", self._lbx), ("ubx", self._ubx)):
+            view = memoryview(arr.ravel(order="K"))
+            self._views.append(view)
+            buf.set_arg(f.index_in(key), view)
+        xview = memoryview(self._x)
+        self._views.append(xview)
+        buf.set_res(f.index_out("x"), xview)
+        self._buf, self._trigger = buf, trigger
+
+    def solve(self, P, q, G, h, A, b):  # type: ignore[no-untyped-def]
+        n = P.shape[0]
+        me, mi = A.shape[0], G.shape[0]
+        if (n, me, mi) != self._shape:
+            self._setup(n, me + mi)
+            self._shape = (n, me, mi)
+            self._lba[me:] = -np.inf
+        self._H[:] = P
+        self._g[:] = q
+        self._M[:me] = A
+        self._M[me:] = G
+        self._lba[:me] = b
+        self._uba[:me] = b
+        self._uba[me:] = h
+        t0 = time.perf_counter()
+        self._trigger()
+        dt = time.perf_counter() - t0
+        x = self._x.copy()
+        if not np.isfinite(x).all():
+            return None, "no_solution", dt
+        viol = float(np.max(G @ x - h, initial=0.0))
+        if me:
+            viol = max(viol, float(np.max(np.abs(A @ x - b))))
+        if viol > self._tol:
+            return None, f"infeasible_or_failed (row violation {viol:.2e})", dt
+        return x, "optimal", dt
+
+
 class QpsolversBackend(QPBackend):
     """Any solver installed for qpsolvers, through ``qpsolvers.solve_problem``."""
 
@@ -214,6 +299,12 @@ def available_backends() -> list[str]:
     except ImportError:
         pass
     try:
+        import casadi  # noqa: F401
+
+        names.append("casadi")
+    except ImportError:
+        pass
+    try:
         import qpsolvers
 
         names += [f"qpsolvers:{s}" for s in qpsolvers.available_solvers]
@@ -233,6 +324,8 @@ def make_backend(backend: str | QPBackend, **options: Any) -> QPBackend:
         return DaqpBackend(**options)
     if backend == "osqp" and "osqp" in avail:
         return OsqpBackend(**options)
+    if (backend == "casadi" or backend.startswith("casadi:")) and "casadi" in avail:
+        return CasadiBackend(backend.partition(":")[2] or "daqp", **options)
     name = backend.removeprefix("qpsolvers:")
     if f"qpsolvers:{name}" in avail:
         return QpsolversBackend(name, **options)

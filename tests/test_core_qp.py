@@ -28,6 +28,7 @@ from bsc_qp import (
     QPProblem,
     Twist,
     UnknownBackend,
+    available_backends,
 )
 from bsc_qp.backends import QPBackend
 
@@ -125,9 +126,10 @@ def test_answers_agree_with_independent_solver(reference, priority):
         np.testing.assert_allclose(x, ref, atol=1e-6)
 
 
-def test_osqp_backend_agrees_with_daqp():
+@pytest.mark.parametrize("backend", [b for b in available_backends() if b in ("osqp", "casadi", "qpsolvers:quadprog")])
+def test_other_backends_agree_with_daqp(backend):
     rng = np.random.default_rng(12)
-    a, b = BlendedQPController(TB, backend="daqp"), BlendedQPController(TB, backend="osqp")
+    a, b = BlendedQPController(TB, backend="daqp"), BlendedQPController(TB, backend=backend)
     for _ in range(100):
         case = _random_case(rng, TB)
         pose, op, ag, goal, obs, prev, dt = case
