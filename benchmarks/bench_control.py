@@ -8,7 +8,8 @@ episode seed derives from (scenario, base seed, i, cell), not from the
 controller, so controllers are compared on identical episodes.
 
 Reuses the study machinery (:func:`bsc_qp.study.runner.execute_runs`): parallel,
-resumable (``--runs-dir``), a raising episode is recorded, not fatal.
+resumable when ``--runs-dir`` is given (default: a fresh temporary folder), a raising
+episode is recorded, not fatal.
 
 Writes ``benchmarks/results/control.md`` (Markdown tables), ``control.json`` and
 ``control_box.png``.
@@ -25,6 +26,7 @@ import argparse
 import json
 import math
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -155,8 +157,7 @@ def summarise(rows: list[dict[str, Any]], args: argparse.Namespace, wall_s: floa
         f"{len(rows)} episodes, {args.seeds} seed(s) per cell (operator i of `sample_operators({args.seeds}, "
         f"{args.seed})`), {args.jobs} job(s), {wall_s:.0f} s wall. Collisions and success rate are means, "
         "time / distance / min clearance medians. A failed run's time is when it ended (the time limit for a "
-        "timeout). Command: `python benchmarks/bench_control.py --seeds "
-        f"{args.seeds} --jobs {args.jobs}`.",
+        f"timeout). Command: `python benchmarks/bench_control.py {args.argv}`.",
         "",
         "## Pooled over the delay x drift grid",
         "",
@@ -221,22 +222,25 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--drifts", type=_floats, default=DRIFTS_RAD_PER_S, help="comma-separated drifts [rad/s]")
     p.add_argument("--out", type=Path, default=here / "results", help="folder for control.md/.json/_box.png")
     p.add_argument(
-        "--runs-dir", type=Path, default=None, help="folder for runs.csv (resumable; default OUT/control_runs)"
+        "--runs-dir",
+        type=Path,
+        default=None,
+        help="folder for runs.csv; a rerun into it resumes (default: a fresh temporary folder, so results are "
+        "never stale after a simulator change)",
     )
     args = p.parse_args(argv)
+    args.argv = " ".join(sys.argv[1:] if argv is None else argv)
     args.scenarios = tuple(s for s in args.scenarios.split(",") if s)
     args.controllers = tuple(s for s in args.controllers.split(",") if s)
-    runs_dir = args.runs_dir or args.out / "control_runs"
     specs = plan(args.scenarios, args.controllers, args.seeds, args.seed, args.delays, args.drifts)
-    t0 = time.perf_counter()
-    counts = execute_runs(specs, runs_dir, jobs=args.jobs, progress=True, save_paths=False)
-    wall_s = time.perf_counter() - t0
+    with tempfile.TemporaryDirectory(prefix="bsc_qp_bench_control_") as tmp:
+        runs_dir = args.runs_dir or Path(tmp)
+        t0 = time.perf_counter()
+        counts = execute_runs(specs, runs_dir, jobs=args.jobs, progress=True, save_paths=False)
+        wall_s = time.perf_counter() - t0
+        all_rows = read_rows(runs_dir / "runs.csv")
     keys = {s.key for s in specs}
-    rows = [
-        r
-        for r in read_rows(runs_dir / "runs.csv")
-        if (r["study"], r["operator"], r["condition"], r["controller"], r["seed"]) in keys
-    ]
+    rows = [r for r in all_rows if (r["study"], r["operator"], r["condition"], r["controller"], r["seed"]) in keys]
     summary, md = summarise(rows, args, wall_s)
     summary["counts"] = counts
     args.out.mkdir(parents=True, exist_ok=True)

@@ -11,7 +11,8 @@ As a reference it also times a PythonRobotics-style DWA (AtsushiSakai/
 PythonRobotics, PathPlanning/DynamicWindowApproach, default config: v step
 0.01 m/s, yaw-rate step 0.1 deg/s, 3.0 s prediction at 0.1 s: python loops
 over samples and Euler steps, a numpy distance matrix per trajectory) on the
-same scans, over fewer calls.
+same scans, over fewer calls. The three clearance methods ("auto" = the default,
+"grid", "points") are timed on a TurtleBot 2 and on a Jackal limited to 1 m/s.
 
 Run: ``python benchmarks/bench_dwa.py [--calls 3000] [--naive-calls 100]``.
 Writes ``benchmarks/results/bench_dwa.json``.
@@ -108,6 +109,7 @@ def naive_dwa(v0: float, w0: float, goal_in_robot: np.ndarray, ob: np.ndarray) -
 def run(calls: int, naive_calls: int, method: str, robot: DifferentialDrive) -> dict:
     segs = scene_segments()
     agent = DWAAgent(robot, DWAConfig(clearance_method=method))
+    replans = reached = 0
     goal = (5.2, -0.2)
     starts = [Pose2D(-0.5, y, th) for y, th in ((0.0, 0.0), (0.4, -0.3), (-0.5, 0.4), (0.2, 0.2))]
     times_ns: list[int] = []
@@ -115,6 +117,7 @@ def run(calls: int, naive_calls: int, method: str, robot: DifferentialDrive) -> 
     scans: list[tuple[Twist, np.ndarray, np.ndarray]] = []
     episodes = 0
     while len(times_ns) < calls:
+        replans += agent.replans
         agent.reset()
         pose, cmd = starts[episodes % len(starts)], Twist(0.0, 0.0)
         episodes += 1
@@ -127,7 +130,10 @@ def run(calls: int, naive_calls: int, method: str, robot: DifferentialDrive) -> 
             if len(scans) < naive_calls and len(times_ns) % 5 == 0:
                 scans.append((cmd, pose.to_local(np.array([goal]))[0], pts))
             pose = robot.integrate(pose, cmd, agent.config.dt)
-            if math.hypot(goal[0] - pose.x, goal[1] - pose.y) < 0.15 or len(times_ns) >= calls:
+            if math.hypot(goal[0] - pose.x, goal[1] - pose.y) < 0.15:
+                reached += 1
+                break
+            if len(times_ns) >= calls:
                 break
     t_us = np.array(times_ns) / 1e3
     out = {
@@ -139,7 +145,8 @@ def run(calls: int, naive_calls: int, method: str, robot: DifferentialDrive) -> 
         "median_us": float(np.median(t_us)),
         "p99_us": float(np.percentile(t_us, 99)),
         "mean_us": float(np.mean(t_us)),
-        "recoveries_last_episode": agent.recoveries,
+        "episodes_reached_goal": reached,
+        "local_planner_runs": replans + agent.replans,
     }
     if naive_calls:
         nt = []
@@ -166,8 +173,8 @@ def main() -> None:
     }
     results = []
     for rname, robot in robots.items():
-        for method in ("grid", "points"):
-            naive = args.naive_calls if (rname == "turtlebot2" and method == "grid") else 0
+        for method in ("auto", "grid", "points"):
+            naive = args.naive_calls if (rname == "turtlebot2" and method == "auto") else 0
             r = run(args.calls, naive, method, robot)
             r["robot"] = rname
             results.append(r)

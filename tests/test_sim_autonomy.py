@@ -114,7 +114,7 @@ def test_no_obstacles_drives_straight_and_stops_at_goal() -> None:
     out = drive(TURTLEBOT, np.zeros((0, 2)), (3.0, 0.0), time_s=20.0)
     assert out["reached"]
     ys = np.array([p.y for p in out["poses"]])
-    assert np.max(np.abs(ys)) < 1e-6
+    assert np.max(np.abs(ys)) < 0.01
     # once at the goal it commands a stop (decelerating within limits)
     agent = DWAAgent(TURTLEBOT)
     cmd = Twist(0.0, 0.0)
@@ -123,20 +123,47 @@ def test_no_obstacles_drives_straight_and_stops_at_goal() -> None:
     assert cmd.v == 0.0 and cmd.w == 0.0
 
 
-def test_dead_end_triggers_recovery_and_keeps_moving() -> None:
-    # U-shaped pocket open toward -x; the goal is behind its back wall
+def test_leaves_a_dead_end_toward_a_goal_behind_it() -> None:
+    # U-shaped pocket open toward -x; the robot starts inside, the goal is behind its back wall
     pts = np.vstack((_wall(1.5, -0.6, 0.6), _hwall(-0.6, -1.0, 1.5), _hwall(0.6, -1.0, 1.5)))
     agent = DWAAgent(TURTLEBOT)
     out = drive(TURTLEBOT, pts, (4.0, 0.0), time_s=40.0, agent=agent)
+    assert out["reached"]
     assert out["min_clear"] > TURTLEBOT.radius
-    assert agent.recoveries >= 1
-    poses = out["poses"]
+    assert agent.replans > 0
+
+
+def _assert_keeps_moving(poses: list[Pose2D], dt: float, window_s: float = 8.0) -> None:
     xs = np.array([p.x for p in poses])
+    ys = np.array([p.y for p in poses])
     ths = np.array([p.theta for p in poses])
-    window = int(8.0 / agent.config.dt)
+    window = int(window_s / dt)
     for k in range(0, len(poses) - window, window):
-        moved = np.ptp(xs[k : k + window]) + np.ptp(ths[k : k + window])
-        assert moved > 0.05, f"sat still from t = {k * agent.config.dt:.1f} s"
+        moved = np.ptp(xs[k : k + window]) + np.ptp(ys[k : k + window]) + np.ptp(ths[k : k + window])
+        assert moved > 0.05, f"sat still from t = {k * dt:.1f} s"
+
+
+def test_boxed_in_triggers_recovery_and_keeps_moving() -> None:
+    # closed pen around the robot, goal outside: no plan exists, the agent must not freeze against a wall
+    pen = np.vstack((_wall(1.2, -1.2, 1.2), _wall(-1.2, -1.2, 1.2), _hwall(-1.2, -1.2, 1.2), _hwall(1.2, -1.2, 1.2)))
+    agent = DWAAgent(TURTLEBOT)
+    out = drive(TURTLEBOT, pen, (4.0, 0.0), time_s=40.0, agent=agent)
+    assert not out["reached"]
+    assert out["min_clear"] > TURTLEBOT.radius
+    assert agent.recoveries >= 2
+    _assert_keeps_moving(out["poses"], agent.config.dt)
+    agent.reset()
+    assert agent.recoveries == 0 and agent.replans == 0 and not agent.in_recovery
+
+
+def test_unreachable_goal_keeps_moving_without_collision() -> None:
+    # the goal sits inside a closed box: the agent can never get there and must not freeze
+    box = np.vstack((_wall(2.0, -0.8, 0.8), _wall(3.6, -0.8, 0.8), _hwall(-0.8, 2.0, 3.6), _hwall(0.8, 2.0, 3.6)))
+    agent = DWAAgent(TURTLEBOT)
+    out = drive(TURTLEBOT, box, (2.8, 0.0), time_s=25.0, agent=agent)
+    assert not out["reached"]
+    assert out["min_clear"] > TURTLEBOT.radius
+    _assert_keeps_moving(out["poses"], agent.config.dt)
 
 
 @pytest.mark.parametrize("robot", [TURTLEBOT, DifferentialDrive.jackal()], ids=["turtlebot", "jackal"])

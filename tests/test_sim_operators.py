@@ -121,9 +121,16 @@ def test_slows_and_turns_away_near_obstacles_ahead() -> None:
     cmd = op.command(0.0, Pose2D(0.0, 0.0, 0.0), near_pts)
     assert 0.0 < cmd.v < v_free
     assert cmd.w < 0.0  # away from the point on the left
-    blocked = np.array([[0.18 + 0.05, 0.0]])
     op.reset()
+    blocked = np.array([[0.23 + 0.12, 0.0]])  # footprint (+5 cm) front edge 0.12 m away: inside the stop distance
     assert op.command(0.0, Pose2D(0.0, 0.0, 0.0), blocked).v == 0.0
+    op.reset()
+    touching = np.array([[0.23 + 0.02, 0.0]])  # closer than half of it: backs off
+    assert op.command(0.0, Pose2D(0.0, 0.0, 0.0), touching).v < 0.0
+    # blocked while the route is to the side: turns on the spot toward the route
+    side = SimulatedOperator(params, TURTLEBOT, [(0.0, 0.0), (0.0, 5.0)], np.random.default_rng(0))
+    cmd = side.command(0.0, Pose2D(0.0, 0.0, 0.0), np.array([[0.35, -0.05]]))
+    assert cmd.v == 0.0 and cmd.w > 0.0
 
 
 def test_saturation_and_quantisation() -> None:

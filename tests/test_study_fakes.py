@@ -67,3 +67,19 @@ class Counting:
         if kwargs.get("seed") == self.bad_seed:
             raise RuntimeError("boom\nsecond line, with, commas")
         return fake_episode(*args, **kwargs)
+
+
+_PROCESS_CALLS = {"n": 0}
+
+
+class InterruptInProcess:
+    """Like :class:`Interrupt` but counts per process (each pickled copy shares the worker's count)."""
+
+    def __init__(self, k: int) -> None:
+        self.k = k
+
+    def __call__(self, *args, **kwargs):
+        if _PROCESS_CALLS["n"] >= self.k:
+            raise KeyboardInterrupt("simulated Ctrl-C in a worker")
+        _PROCESS_CALLS["n"] += 1
+        return fake_episode(*args, **kwargs)

@@ -154,3 +154,25 @@ def test_dynamic_study_with_fake(tmp_path):
     ]
     assert all(h["n"] == 2 for h in hyps)
     assert (tmp_path / "dynamic_time_box.png").is_file() and (tmp_path / "dynamic_lab_paths.png").is_file()
+
+
+def test_interrupt_in_parallel_workers_keeps_csv_valid(tmp_path):
+    specs = plan_validation(("qp",), 2, 3, fakes.fake_operators)
+    with pytest.raises(KeyboardInterrupt):
+        execute_runs(specs, tmp_path, episode_fn=fakes.InterruptInProcess(2), jobs=2)
+    done = len(read_rows(tmp_path / "runs.csv"))
+    assert 0 < done < len(specs)
+    counting = fakes.Counting()
+    execute_runs(specs, tmp_path, episode_fn=counting)
+    assert counting.calls == len(specs) - done
+    assert len(read_rows(tmp_path / "runs.csv")) == len(specs)
+
+
+def test_cli_through_top_level_parser(tmp_path, capsys):
+    cli = pytest.importorskip("bsc_qp.cli")
+    run_study("validation", tmp_path, episode_fn=fakes.fake_episode, **dict(KW, n_operators=1))
+    (tmp_path / "report.md").unlink()
+    assert cli.main(["report", str(tmp_path), "--no-figures"]) == 0
+    assert (tmp_path / "report.md").is_file()
+    assert cli.main(["study", "validation", "--controllers", "qp,lqr", "--out", str(tmp_path / "x")]) == 2
+    assert "linear-angular" in capsys.readouterr().err

@@ -108,7 +108,7 @@ def test_paper_hypotheses_and_controller_comparisons_on_rows():
     d = next(x for x in hyps if x["condition"] == "delay_2.0" and x["metric"] == "distance_m")
     assert d["p_value"] == 1.0 and d["note"] == "no difference"
     none = next(x for x in hyps if x["condition"] == "delay_0.5")
-    assert none["n"] == 0 and not none["agrees"]
+    assert none["n"] == 0 and none["agrees"] is None
     comps = controller_comparisons(rows, "validation", others=["linear"])
     dev = next(c for c in comps if c["metric"] == "operator_deviation")
     assert dev["n"] == 12 and dev["median_diff"] == pytest.approx(0.1) and dev["rank_biserial"] == pytest.approx(1.0)

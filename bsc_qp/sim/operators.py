@@ -17,7 +17,11 @@ Jackal) volunteers aged 18-24 driving by joystick/GUI (paper, Sec.
   before it has reacted to anything it sends zero.
 * **Obstacles.** Points ahead closer than ``slowdown_distance_m`` (clearance
   beyond the footprint) scale its speed down linearly, to zero at
-  ``stop_distance_m``, and make it steer away from the nearest one.
+  ``stop_distance_m``, and make it steer away from the side whose nearest
+  point is more urgent (closer and more in front; walls alongside do not
+  push, so a corridor centres the robot). When blocked it turns on the spot,
+  toward the route if that lies to a side, else toward the freer side; closer
+  than half the stop distance it backs off slowly.
 * **Imperfect hands.** Yaw-rate noise (an Ornstein-Uhlenbeck process with
   standard deviation ``steering_noise_rad_per_s`` and correlation time
   ``noise_correlation_s``, drawn from the given generator), a joystick dead
@@ -385,24 +389,44 @@ class SimulatedOperator:
             kappa = 2.0 * yl / max(ell2, 1e-6)
             w = p.steering_gain * v * kappa
             w = min(max(w, -robot.max_angular), robot.max_angular)
-        # obstacles close ahead: slow down and steer away from the nearest
+        # obstacles close ahead: slow down, and steer away from the more urgent side
         if len(pts):
             fin = np.isfinite(pts).all(axis=1)
             ahead = pts[fin & (pts[:, 0] > 0.0)]
             if len(ahead):
-                lateral_ok = np.abs(ahead[:, 1]) < robot.radius + p.slowdown_distance_m
-                ahead = ahead[lateral_ok]
+                ahead = ahead[np.abs(ahead[:, 1]) < robot.radius + p.slowdown_distance_m]
             if len(ahead):
-                r = np.hypot(ahead[:, 0], ahead[:, 1]) - robot.radius
-                k = int(np.argmin(r))
-                clear = float(r[k])
-                # speed scaling only for points in the swept corridor
-                corridor = np.abs(ahead[:, 1]) < robot.radius + 0.1
+                rng_m = np.hypot(ahead[:, 0], ahead[:, 1])
+                clear = rng_m - robot.radius
+                # urgency: 1 at contact, 0 at the slowdown distance, times cos(bearing) so that walls
+                # alongside do not push (a corridor centres the robot instead of bouncing it)
+                urgency = np.clip(1.0 - clear / p.slowdown_distance_m, 0.0, 1.0) * ahead[:, 0] / np.maximum(rng_m, 1e-9)
+                left = ahead[:, 1] > 0.0
+                u_left = float(urgency[left].max()) if left.any() else 0.0
+                u_right = float(urgency[~left].max()) if (~left).any() else 0.0
+                # speed scaling only for points in the swept corridor (footprint + 5 cm): gap ahead of the
+                # footprint's front edge at that lateral offset
+                half_w = robot.radius + 0.05
+                corridor = np.abs(ahead[:, 1]) < half_w
+                f = 1.0
+                front = math.inf
                 if corridor.any():
-                    front = float(np.min(ahead[corridor, 0])) - robot.radius
-                    f = (front - p.stop_distance_m) / (p.slowdown_distance_m - p.stop_distance_m)
-                    v *= min(1.0, max(0.0, f))
-                if clear < p.slowdown_distance_m:
-                    push = p.avoid_gain * turn_rate * (1.0 - max(clear, 0.0) / p.slowdown_distance_m)
-                    w += -math.copysign(push, ahead[k, 1]) if abs(ahead[k, 1]) > 1e-9 else push
+                    a = ahead[corridor]
+                    front = float(np.min(a[:, 0] - np.sqrt(np.maximum(half_w * half_w - a[:, 1] ** 2, 0.0))))
+                    f = min(1.0, max(0.0, (front - p.stop_distance_m) / (p.slowdown_distance_m - p.stop_distance_m)))
+                    v *= f
+                if f < 0.2:
+                    # blocked ahead: turn on the spot toward the route if it is off to a side (slowing the turn
+                    # as the heading comes round), else toward the freer side
+                    if abs(heading_err) > 0.3:
+                        w = math.copysign(min(turn_rate, 0.3 + 1.5 * abs(heading_err)), heading_err)
+                    else:
+                        side = u_right - u_left
+                        if abs(side) < 0.05:
+                            side = heading_err if heading_err != 0.0 else 1.0
+                        w = math.copysign(0.5 * turn_rate, side)
+                else:
+                    w += p.avoid_gain * turn_rate * (u_right - u_left)
+                if front < 0.5 * p.stop_distance_m:
+                    v = -min(0.15, 0.2 * robot.max_linear)  # too close: back off a little
         return v, w

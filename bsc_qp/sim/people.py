@@ -4,7 +4,7 @@ Each person walks a closed waypoint loop (a two-point loop paces back and
 forth) at a constant speed (1.0-1.4 m/s, sampled from the seed by
 :func:`bsc_qp.sim.scenarios.build_layout`), starting at a seeded offset along
 the loop. A person **waits** while the robot stands in their way (inside a
-corridor one body-plus-robot wide ahead of them, closer than ``yield_gap_m``
+corridor one body-plus-robot (+5 cm) wide ahead of them, closer than ``yield_gap_m``
 surface to surface), as people do around a robot; so a person never walks into
 a robot that stays still, and contacts with people are the robot's doing.
 After waiting ``turn_back_s`` a person turns round and walks their loop the
@@ -91,7 +91,7 @@ class WalkingPerson:
         ahead = rx * hx + ry * hy
         lateral = abs(-rx * hy + ry * hx)
         reach = self.radius_m + robot_radius_m
-        self.waiting = bool(ahead > 0.0 and lateral < reach + 0.1 and ahead < reach + self.yield_gap_m)
+        self.waiting = bool(ahead > 0.0 and lateral < reach + 0.05 and ahead < reach + self.yield_gap_m)
         if self.waiting:
             self._waited_s += dt
             if self._waited_s >= self.turn_back_s:

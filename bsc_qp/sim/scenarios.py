@@ -538,8 +538,8 @@ def _check_geometry(s: Scenario, robot_radius: float, p: _P) -> None:
         if d.size and d.min() < robot_radius:
             j = int(np.argmin(d[0]))
             where = "inside" if d[0, j] < 0 else "too close to"
-            raise p.err(key, f"{tuple(pt[0])} is {where} {names[j]} (clearance {d[0, j]:.3f} m < robot radius "
-                             f"{robot_radius} m)")
+            raise p.err(key, f"({pt[0, 0]:.2f}, {pt[0, 1]:.2f}) is {where} {names[j]} "
+                             f"(clearance {d[0, j]:.3f} m < robot radius {robot_radius} m)")
     route = np.vstack((np.array([[s.start.x, s.start.y]]), np.asarray(s.route, float)))
     dense = resample_polyline(route, 0.05)
     d, names = _static_clearance(dense, s.walls, s.circles, s.boxes)

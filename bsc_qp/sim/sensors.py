@@ -112,6 +112,7 @@ class LaserScanner:
         dr = self._dir_robot
         dx = c * dr[:, 0] - s * dr[:, 1]  # (B,) beam directions, map frame
         dy = s * dr[:, 0] + c * dr[:, 1]
+        dxc, dyc = dx[:, None], dy[:, None]
         ox, oy = pose.x, pose.y
         best = self._inf_beams.copy()
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -122,9 +123,9 @@ class LaserScanner:
                 wx = self._seg_a[:, 0] + side_r * n[:, 0] - ox  # (S,)
                 wy = self._seg_a[:, 1] + side_r * n[:, 1] - oy
                 ex, ey = self._seg_e[:, 0], self._seg_e[:, 1]
-                inv = 1.0 / (np.outer(dx, ey) - np.outer(dy, ex))  # 1 / cross(d, e), (B, S)
+                inv = 1.0 / (dxc * ey - dyc * ex)  # 1 / cross(d, e), (B, S)
                 t = (wx * ey - wy * ex) * inv
-                u = (np.outer(dy, wx) - np.outer(dx, wy)) * inv
+                u = (dyc * wx - dxc * wy) * inv
                 t[(t < 0.0) | (u < 0.0) | (u > 1.0)] = np.inf
                 np.minimum(best, t.min(axis=1), out=best)
             cc = self._circ_c
@@ -134,7 +135,7 @@ class LaserScanner:
                 cr2 = np.concatenate((cr2, self.world.people_radius_m**2))
             if len(cc):
                 mx, my = ox - cc[:, 0], oy - cc[:, 1]  # (C,)
-                bq = np.outer(dx, mx) + np.outer(dy, my)  # (B, C)
+                bq = dxc * mx + dyc * my  # (B, C)
                 disc = bq * bq - (mx * mx + my * my - cr2)
                 t = -bq - np.sqrt(disc)
                 t[~(t >= 0.0)] = np.inf  # also drops NaN (no hit)

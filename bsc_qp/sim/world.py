@@ -182,6 +182,12 @@ class World:
         self.space.on_collision(ROBOT_TYPE, None, begin=self._on_begin, post_solve=self._on_post_solve,
                                 separate=self._on_separate)
         self._query_filter = pymunk.ShapeFilter(mask=pymunk.ShapeFilter.ALL_MASKS() ^ _CAT_ROBOT)
+        #: below this clearance [m] :meth:`advance` queries the clearance every physics substep; above it
+        #: only at the end of the tick (robot 1 m/s + person 1.4 m/s close at most 0.12 m per 50 ms tick,
+        #: so the per-tick minimum is exact whenever it is below ~0.18 m)
+        self.close_range_m = 0.3
+        self._last_clearance = math.inf
+        self._last_clearance = self.clearance()
 
     # ------------------------------------------------------------------ collisions
     def _other(self, arbiter: pymunk.Arbiter) -> tuple[pymunk.Shape, float]:
@@ -298,12 +304,15 @@ class World:
         if self.people:
             self._update_people(dt)
         h = dt / substeps
-        best = math.inf
-        for _ in range(substeps):
+        best = self._last_clearance
+        for i in range(substeps):
             self._physics_step(h)
-            c = self.clearance()
-            if c < best:
-                best = c
+            # Far from everything the clearance cannot fall below the close-range band within one
+            # tick, so intermediate substeps are only queried near obstacles (saves ~3 us each).
+            if i == substeps - 1 or best < self.close_range_m:
+                c = self.clearance()
+                if c < best:
+                    best = c
         return best
 
     def clearance(self, max_distance_m: float = 20.0) -> float:
@@ -315,4 +324,5 @@ class World:
         """
         info = self.space.point_query_nearest(self.robot_body.position, max_distance_m, self._query_filter)
         d = max_distance_m if info is None else float(info.distance)
-        return d - self.robot.radius
+        self._last_clearance = d - self.robot.radius
+        return self._last_clearance

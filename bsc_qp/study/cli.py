@@ -25,6 +25,12 @@ def _cmd_study(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    if args.operators is not None and args.operators < 1:
+        print(f"error: --operators must be >= 1, got {args.operators}", file=sys.stderr)
+        return 2
+    if args.jobs < 1:
+        print(f"error: --jobs must be >= 1, got {args.jobs}", file=sys.stderr)
+        return 2
     out = args.out or f"results/study_{args.study}"
     counts = run_study(
         args.study,

@@ -169,11 +169,12 @@ def trajectory_overlay(
                     draw_geometry_safe(ax, p["geometry"])
                     drawn_geometry = True
                 ls = "-" if r["success"] else ":"
-                ax.plot(p["x"], p["y"], ls, lw=0.9, alpha=0.8)
+                color = f"C{int(r['operator']) % 10}"  # same operator, same colour in every panel
+                ax.plot(p["x"], p["y"], ls, color=color, lw=0.9, alpha=0.8)
             ax.set_aspect("equal", adjustable="datalim")
             ax.set_title(f"{want} / {cond}", fontsize=8)
             ax.tick_params(labelsize=6)
-    fig.suptitle(f"{study} - {scenario}: true paths (dotted = not reached)", fontsize=10)
+    fig.suptitle(f"{study} - {scenario}: true paths, colour = operator (dotted = goal not reached)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

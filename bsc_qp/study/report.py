@@ -103,7 +103,8 @@ def build_summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         ``{"n_runs", "notes", "studies": {study: {...}}}``; each study has ``operators``,
         ``scenarios``, ``conditions``, ``controllers``, ``n_runs``, ``errors`` (list of
         ``{operator, condition, controller, seed, error}``), ``describe``,
-        ``paper_hypotheses`` and ``controller_comparisons``.
+        ``paper_hypotheses``, ``paper_agreement`` (per controller: decisions agreeing with the
+        paper / decisions tested) and ``controller_comparisons``.
     """
     rows = _sorted_rows(rows)
     studies = _ordered_unique([r["study"] for r in rows], _STUDY_ORDER)
@@ -111,6 +112,14 @@ def build_summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     for study in studies:
         rs = [r for r in rows if r["study"] == study]
         ctrls = _controllers(rs)
+        hyps = paper_hypotheses(rs, ctrls)
+        agreement = {
+            c: {
+                "agree": sum(1 for h in hyps if h["controller"] == c and h["agrees"]),
+                "tested": sum(1 for h in hyps if h["controller"] == c and h["agrees"] is not None),
+            }
+            for c in ctrls
+        }
         out["studies"][study] = {
             "n_runs": len(rs),
             "operators": len({int(r["operator"]) for r in rs}),
@@ -121,7 +130,8 @@ def build_summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
                 {k: r[k] for k in ("operator", "condition", "controller", "seed", "error")} for r in rs if r["error"]
             ],
             "describe": describe(rs),
-            "paper_hypotheses": paper_hypotheses(rs, ctrls),
+            "paper_hypotheses": hyps,
+            "paper_agreement": agreement,
             "controller_comparisons": controller_comparisons(rs, study, others=[c for c in ctrls if c != "qp"]),
         }
     return _clean(out)
@@ -212,7 +222,8 @@ def render_markdown(summary: Mapping[str, Any], figures: Mapping[str, Sequence[s
                     h["controller"],
                     (h["scenario"] + ": " if h["scenario"] else "") + f"{h['baseline']} vs {h['condition']}",
                     h["metric"],
-                    str(h["n"]),
+                    f"{h['n']} ({h['n_nonzero']})",
+                    f"{_f(h['success_rate_baseline'], '.0%')} / {_f(h['success_rate_condition'], '.0%')}",
                     _f(h["median_diff"]),
                     _p(h["p_value"]) + (f" ({h['note']})" if h["note"] else ""),
                     "rejected" if h["rejected"] else "not rejected",
@@ -223,13 +234,20 @@ def render_markdown(summary: Mapping[str, Any], figures: Mapping[str, Sequence[s
                 ]
                 for h in s["paper_hypotheses"]
             ]
+            lines += [
+                "Same decision as the paper: "
+                + "; ".join(f"{c} {a['agree']} of {a['tested']}" for c, a in s["paper_agreement"].items())
+                + ".",
+                "",
+            ]
             lines += _table(
                 [
                     "hypothesis",
                     "controller",
                     "comparison",
                     "metric",
-                    "pairs",
+                    "pairs (non-zero)",
+                    "success (base / cond)",
                     "median diff",
                     "p (sim)",
                     "H0 (sim)",
@@ -246,7 +264,7 @@ def render_markdown(summary: Mapping[str, Any], figures: Mapping[str, Sequence[s
                 [
                     c["other"],
                     c["metric"],
-                    str(c["n"]),
+                    f"{c['n']} ({c['n_nonzero']})",
                     _f(c["median_a"], ".3g"),
                     _f(c["median_b"], ".3g"),
                     _f(c["median_diff"], ".3g"),
@@ -260,7 +278,7 @@ def render_markdown(summary: Mapping[str, Any], figures: Mapping[str, Sequence[s
                 [
                     "other",
                     "metric",
-                    "pairs",
+                    "pairs (non-zero)",
                     "median qp",
                     "median other",
                     "median diff",

@@ -29,7 +29,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from pathlib import Path
 from typing import Any
 
-from .design import BSC_CONTROLLERS, RunSpec, make_disturbance, plan_dynamic, plan_validation
+from .design import BSC_CONTROLLERS, RunSpec, make_disturbance, parse_controllers, plan_dynamic, plan_validation
 from .store import METRIC_KEYS, append_row, read_rows, row_key, save_path, write_json_atomic
 
 __all__ = ["EpisodeFn", "execute_runs", "run_one", "run_study", "STUDIES"]
@@ -286,8 +286,9 @@ def run_study(
         Counts from :func:`execute_runs`.
 
     Raises:
-        ValueError: Unknown study.
+        ValueError: Unknown study or controller.
     """
+    controllers = parse_controllers(controllers)
     if study == "validation":
         specs = plan_validation(controllers, n_operators or 12, seed, operators_fn)
     elif study == "dynamic":

@@ -39,6 +39,7 @@ ALPHA_LEVEL: float = 0.05
 
 #: Metrics of the paired controller comparisons.
 COMPARISON_METRICS: tuple[str, ...] = (
+    "success",
     "collisions",
     "robot_at_fault_collisions",
     "time_s",
@@ -191,16 +192,16 @@ def _paper_table() -> tuple[PaperHypothesis, ...]:
 PAPER_HYPOTHESES: tuple[PaperHypothesis, ...] = _paper_table()
 
 
-def _values_by_operator(
-    rows: Iterable[Mapping[str, Any]], study: str, scenario: str | None, condition: str, controller: str, metric: str
-) -> dict[int, float]:
-    out: dict[int, float] = {}
+def _rows_by_operator(
+    rows: Iterable[Mapping[str, Any]], study: str, scenario: str | None, condition: str, controller: str
+) -> dict[int, Mapping[str, Any]]:
+    out: dict[int, Mapping[str, Any]] = {}
     for r in rows:
         if r["study"] != study or r["condition"] != condition or r["controller"] != controller:
             continue
         if scenario is not None and r["scenario"] != scenario:
             continue
-        out[int(r["operator"])] = float(r[metric])
+        out[int(r["operator"])] = r
     return out
 
 
@@ -217,11 +218,17 @@ def _pair(
     cond_b: str,
     ctrl_b: str,
     metric: str,
-) -> PairedResult:
-    va = _values_by_operator(rows, study, scenario, cond_a, ctrl_a, metric)
-    vb = _values_by_operator(rows, study, scenario, cond_b, ctrl_b, metric)
-    ops = sorted(set(va) & set(vb))
-    return paired_test([va[o] for o in ops], [vb[o] for o in ops])
+) -> tuple[PairedResult, float, float]:
+    """Paired test plus the success rates of both sides over the operators run in both."""
+    ra = _rows_by_operator(rows, study, scenario, cond_a, ctrl_a)
+    rb = _rows_by_operator(rows, study, scenario, cond_b, ctrl_b)
+    ops = sorted(set(ra) & set(rb))
+    res = paired_test([float(ra[o][metric]) for o in ops], [float(rb[o][metric]) for o in ops])
+    if not ops:
+        return res, math.nan, math.nan
+    succ_a = sum(bool(ra[o]["success"]) for o in ops) / len(ops)
+    succ_b = sum(bool(rb[o]["success"]) for o in ops) / len(ops)
+    return res, succ_a, succ_b
 
 
 def paper_hypotheses(rows: Sequence[Mapping[str, Any]], controllers: Sequence[str]) -> list[dict[str, Any]]:
@@ -231,8 +238,9 @@ def paper_hypotheses(rows: Sequence[Mapping[str, Any]], controllers: Sequence[st
 
     Returns:
         One dict per (hypothesis, controller) with the :class:`PaperHypothesis` fields, the
-        controller, ``paper_rejected``, the :class:`PairedResult` fields, ``rejected`` and
-        ``agrees`` (same decision as the paper).
+        controller, ``paper_rejected``, the :class:`PairedResult` fields, ``rejected``,
+        ``success_rate_baseline`` / ``success_rate_condition`` (over the paired operators) and
+        ``agrees`` (same decision as the paper; None without pairs).
     """
     studies = {r["study"] for r in rows}
     out: list[dict[str, Any]] = []
@@ -240,7 +248,7 @@ def paper_hypotheses(rows: Sequence[Mapping[str, Any]], controllers: Sequence[st
         if h.study not in studies:
             continue
         for ctrl in controllers:
-            res = _pair(
+            res, succ_a, succ_b = _pair(
                 rows,
                 h.study,
                 h.scenario,
@@ -257,7 +265,9 @@ def paper_hypotheses(rows: Sequence[Mapping[str, Any]], controllers: Sequence[st
                     "controller": ctrl,
                     "paper_rejected": paper_rejected,
                     **res.to_dict(),
-                    "agrees": bool(np.isfinite(res.p_value)) and res.rejected == paper_rejected,
+                    "success_rate_baseline": succ_a,
+                    "success_rate_condition": succ_b,
+                    "agrees": (res.rejected == paper_rejected) if np.isfinite(res.p_value) else None,
                 }
             )
     return out

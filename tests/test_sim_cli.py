@@ -1,0 +1,53 @@
+"""The bsc-qp command line and the plots it writes."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from bsc_qp.cli import build_parser, main
+from bsc_qp.sim.metrics import METRIC_NAMES
+from bsc_qp.sim.plotting import plot_episode, plot_overlay
+from bsc_qp.sim.runner import Disturbance, EpisodeRecord, run_episode
+
+
+def test_run_writes_json_with_the_metric_names(tmp_path, capsys):
+    out = tmp_path / "run.json"
+    png = tmp_path / "run.png"
+    code = main(["run", "--scenario", "doorway", "--controller", "autonomy", "--delay", "0.5", "--drift", "0.1",
+                 "--seed", "0", "--out", str(out), "--plot", str(png)])
+    assert code == 0
+    text = capsys.readouterr().out
+    for name in METRIC_NAMES:
+        assert name in text
+    data = json.loads(out.read_text())
+    assert tuple(data["metrics"]) == METRIC_NAMES
+    assert data["disturbance"]["delay_s"] == 0.5 and data["disturbance"]["drift_rad_per_s"] == 0.1
+    assert png.stat().st_size > 10_000
+    assert EpisodeRecord.from_dict(data).metrics["success"] is True
+
+
+def test_parser_lists_the_subcommands():
+    parser = build_parser()
+    help_text = parser.format_help()
+    assert "run" in help_text and "demo" in help_text
+
+
+def test_python_dash_m_works():
+    res = subprocess.run([sys.executable, "-m", "bsc_qp", "--help"], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0 and "run" in res.stdout
+
+
+def test_plots_are_written(tmp_path):
+    recs = [run_episode("construction", c, seed=0, disturbance=Disturbance(delay_s=0.0)) for c in ("autonomy",)]
+    rec = recs[0]
+    rec.collision_events.append({"t": 1.0, "x": 5.0, "y": 5.0, "impulse": 1.0, "robot_at_fault": True,
+                                 "other": "static", "approach_speed_m_s": 0.3})
+    p = plot_episode(rec, tmp_path / "ep.png")
+    assert p.stat().st_size > 10_000
+    q = plot_overlay([rec, rec], tmp_path / "ov.png", labels=["a", "b"])
+    assert q.stat().st_size > 10_000
+    assert np.all(np.isfinite(rec.series["x"]))
