@@ -404,8 +404,14 @@ class ObstacleBarrier(InequalityConstraint):
         ang = np.arctan2(pts[:, 1], pts[:, 0])
         scale = self.max_points / (2.0 * math.pi)
         sector = np.minimum(((ang + math.pi) * scale).astype(np.int64), self.max_points - 1)
-        order = np.lexsort((dist, sector))
-        _, first = np.unique(sector[order], return_index=True)
+        # sort by (sector, distance) with one float key; distances are below the
+        # influence range, so sector * (range + 1) + distance keeps sectors apart
+        span = radius + self.safety_distance_m + self.influence_m + 1.0
+        order = np.argsort(sector * span + dist, kind="stable")
+        ss = sector[order]
+        first = np.empty(ss.shape[0], dtype=bool)
+        first[0] = True
+        np.not_equal(ss[1:], ss[:-1], out=first[1:])
         chosen = order[first]
         return pts[chosen], dist[chosen]
 

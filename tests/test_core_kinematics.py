@@ -60,7 +60,9 @@ def _euler(pose, v, w, dt, vy=0.0, n=200000):
     return x, y, th
 
 
-@pytest.mark.parametrize("v,w,vy", [(0.5, 0.0, 0.0), (0.5, 1.3, 0.0), (-0.3, -2.0, 0.0), (0.4, 0.9, 0.2), (0.0, 1e-12, 0.0)])
+@pytest.mark.parametrize(
+    "v,w,vy", [(0.5, 0.0, 0.0), (0.5, 1.3, 0.0), (-0.3, -2.0, 0.0), (0.4, 0.9, 0.2), (0.0, 1e-12, 0.0)]
+)
 def test_integrate_arc_is_exact(v, w, vy):
     pose = Pose2D(1.0, -2.0, 0.7)
     got = integrate_arc(pose, v, w, 1.7, vy)

@@ -413,3 +413,16 @@ def test_core_imports_no_simulator_or_plotting():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_barrier_keeps_nearest_point_per_sector():
+    rng = np.random.default_rng(4)
+    barrier = ObstacleBarrier(max_points=8, influence_m=5.0)
+    for _ in range(50):
+        pts = rng.uniform(-4, 4, (60, 2))
+        sel = barrier.select_points(pts, 0.2)
+        ang = np.arctan2(pts[:, 1], pts[:, 0])
+        sector = np.minimum(((ang + math.pi) * (8 / (2 * math.pi))).astype(int), 7)
+        dist = np.hypot(pts[:, 0], pts[:, 1])
+        expected = {tuple(pts[np.flatnonzero(sector == k)[np.argmin(dist[sector == k])]]) for k in set(sector)}
+        assert {tuple(p) for p in sel} == expected
