@@ -356,6 +356,22 @@ class BlendedQPController(SharedController):
         x[:3] = xi_star + N @ z
         return x, status, t
 
+    def _brake_result(
+        self, ctx: TickContext, alpha: float, status: str, reason: str, ref: Twist, t_solve: float, stages: int
+    ) -> ControlResult:
+        """The flagged braking fallback of a failed solve."""
+        u = self.robot.brake(ctx.u_prev, ctx.dt)
+        return ControlResult(
+            command=self.robot.u_to_twist(u),
+            alpha=alpha,
+            fallback=True,
+            status=status,
+            reason=reason,
+            reference=ref,
+            solve_time_s=t_solve,
+            stage=stages,
+        )
+
     def _compute(
         self,
         pose: Pose2D,
@@ -386,32 +402,15 @@ class BlendedQPController(SharedController):
             if status2 not in ("optimal",):
                 status = f"{status}; {status2}"
         if x is None or not np.isfinite(x).all():
-            u = robot.brake(ctx.u_prev, dt)
-            return ControlResult(
-                command=robot.u_to_twist(u),
-                alpha=alpha,
-                fallback=True,
-                status="solver_failed",
-                reason=f"QP backend {self.backend_name!r}: {status}",
-                reference=ref,
-                solve_time_s=t_solve,
-                stage=stages,
+            return self._brake_result(
+                ctx, alpha, "solver_failed", f"QP backend {self.backend_name!r}: {status}", ref, t_solve, stages
             )
         u = ctx.K @ x[:3]
         if not robot.is_within_limits(u, ctx.u_prev, dt, tol=1e-6) or (
             self._A.shape[0] and float(np.max(np.abs(self._A @ x - self._b))) > 1e-6
         ):
-            u = robot.brake(ctx.u_prev, dt)
-            return ControlResult(
-                command=robot.u_to_twist(u),
-                alpha=alpha,
-                fallback=True,
-                status="solver_inaccurate",
-                reason=f"QP backend {self.backend_name!r} answer breaks the limits ({status})",
-                reference=ref,
-                solve_time_s=t_solve,
-                stage=stages,
-            )
+            reason = f"QP backend {self.backend_name!r} answer breaks the limits ({status})"
+            return self._brake_result(ctx, alpha, "solver_inaccurate", reason, ref, t_solve, stages)
         # remove round-off beyond the limits (no-op for a feasible answer)
         u = robot.saturate(u, ctx.u_prev, dt)
         labels = self._ineq_labels
