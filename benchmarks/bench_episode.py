@@ -4,10 +4,11 @@ Runs doorway episodes (qp controller, DWA agent, laser scanner, simulated
 operator, 20 Hz control / 100 Hz physics) and reports
 
 * realtime factor = simulated seconds / wall seconds, median over episodes
-  (target >= 50x);
+  (target >= 50x), after one uncounted warm-up episode (imports, backend set-up);
 * per-stage mean cost per control tick [us]: physics (5 substeps, people,
   clearance query), scanner, DWA, operator (+ latency channel), controller,
   other (odometry, visual delay, bookkeeping);
+* set-up time per episode outside the ticks (world, agent, controller construction);
 * the scanner backends compared (numpy ray cast vs pymunk segment queries).
 
 Usage::
@@ -63,6 +64,8 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--out", type=Path, default=Path(__file__).with_name("results") / "bench_episode.json")
     args = ap.parse_args(argv)
 
+    # warm-up (imports, backend set-up, first-call caches): not counted
+    run_episode(args.scenario, args.controller, seed=10_000, record_series=False)
     episodes = []
     total: dict[str, float] = {}
     for seed in range(args.episodes):
@@ -76,6 +79,7 @@ def main(argv: list[str] | None = None) -> dict:
         episodes.append({
             "seed": seed, "sim_s": sim, "wall_s": round(wall, 4), "realtime_factor": round(sim / wall, 2),
             "success": rec.metrics["success"], "ticks": int(ticks),
+            "outside_ticks_s": round(wall - sum(prof[k] for k in STAGES), 4),
             "per_tick_us": {k: round(prof[k] / ticks * 1e6, 1) for k in STAGES},
         })
         for k in (*STAGES, "ticks"):

@@ -51,3 +51,24 @@ def test_plots_are_written(tmp_path):
     q = plot_overlay([rec, rec], tmp_path / "ov.png", labels=["a", "b"])
     assert q.stat().st_size > 10_000
     assert np.all(np.isfinite(rec.series["x"]))
+
+
+def test_demo_writes_a_table_and_pngs(tmp_path, capsys, monkeypatch):
+    import dataclasses
+
+    import bsc_qp.sim.runner as runner
+    from bsc_qp.sim.scenarios import load_scenario
+
+    real = runner.run_episode
+    short = dataclasses.replace(load_scenario("doorway"), time_limit_s=2.0)  # keep the test fast
+
+    def fast(scenario, controller, **kw):
+        return real(short, controller, **kw)
+
+    monkeypatch.setattr(runner, "run_episode", fast)
+    assert main(["demo", "--out", str(tmp_path)]) == 0
+    text = capsys.readouterr().out
+    for ctrl in ("qp", "linear", "manual"):
+        assert f"\n{ctrl} " in text
+        assert (tmp_path / f"doorway_{ctrl}.png").is_file()
+    assert (tmp_path / "doorway_overlay.png").is_file()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections import deque
 
 import numpy as np
 import pytest
@@ -171,3 +172,115 @@ def test_bad_params_raise() -> None:
         OperatorParams(stop_distance_m=1.0, slowdown_distance_m=0.5)
     with pytest.raises(ConfigurationError):
         SimulatedOperator(OperatorParams(), TURTLEBOT, [], np.random.default_rng(0))
+
+
+# ---------------------------------------------------------------- latency adaptation
+def drive_delayed(
+    op: SimulatedOperator, delay_s: float, time_s: float = 40.0, route_end: tuple[float, float] = (3.0, 3.0)
+) -> tuple[Pose2D, list[Twist], float]:
+    """Drive through a fixed input delay line (a deque of commands); returns final pose, sent commands, end time."""
+    n_delay = int(round(delay_s / DT))
+    line: deque[Twist] = deque([Twist(0.0, 0.0)] * n_delay)
+    pose, sent = Pose2D(0.0, 0.0, 0.0), []
+    t_end = time_s
+    for k in range(int(time_s / DT)):
+        cmd = op.command(k * DT, pose, np.zeros((0, 2)))
+        sent.append(cmd)
+        line.append(cmd)
+        pose = TURTLEBOT.integrate(pose, line.popleft(), DT)
+        if op.arrived and math.hypot(pose.x - route_end[0], pose.y - route_end[1]) < 0.3:
+            t_end = (k + 1) * DT
+            break
+    return pose, sent, t_end
+
+
+def sign_changes(cmds: list[Twist], hysteresis: float = 0.1) -> int:
+    last, count = 0, 0
+    for c in cmds:
+        s = 1 if c.w > hysteresis else (-1 if c.w < -hysteresis else 0)
+        if s:
+            count += last != 0 and s != last
+            last = s
+    return count
+
+
+def test_adapted_operator_follows_l_route_through_1s_delay_without_oscillating() -> None:
+    base = dict(steering_noise_rad_per_s=0.0, caution_speed_per_s=0.3, caution_steer_per_s=0.3, wait_fraction=0.0)
+    runs = {}
+    for comp in (1.0, 0.0):
+        params = OperatorParams(latency_compensation=comp, **base)
+        op = SimulatedOperator(params, TURTLEBOT, L_ROUTE, np.random.default_rng(0), perceived_latency_s=1.0)
+        runs[comp] = drive_delayed(op, 1.0)
+    pose, sent, t_end = runs[1.0]
+    assert math.hypot(pose.x - 3.0, pose.y - 3.0) < 0.3
+    assert t_end < 40.0
+    assert sign_changes(sent) / t_end <= 0.2  # a few corrections, no pilot-induced oscillation
+    for cmd in sent:
+        assert_within_limits(TURTLEBOT, cmd)
+    _, sent0, t_end0 = runs[0.0]
+    assert sign_changes(sent0) / t_end0 > 2.0 * max(sign_changes(sent) / t_end, 0.05)
+    assert t_end0 > t_end  # steering from the stale view: slower (here: circles, does not arrive in 40 s)
+
+
+def test_caution_slows_down_with_latency() -> None:
+    params = OperatorParams(reaction_time_s=0.0, steering_noise_rad_per_s=0.0, caution_speed_per_s=0.5)
+    route = [(0.0, 0.0), (10.0, 0.0)]
+    v = []
+    for lat in (0.0, 1.0, 2.0):
+        op = SimulatedOperator(params, TURTLEBOT, route, np.random.default_rng(0), perceived_latency_s=lat)
+        v.append(op.command(0.0, Pose2D(0.0, 0.0, 0.0), np.zeros((0, 2))).v)
+    assert v[0] > v[1] > v[2] > 0.0
+    assert v[1] == pytest.approx(v[0] / 1.5)
+
+
+def test_forward_model_predicts_the_effect_of_sent_commands() -> None:
+    # full compensation: the operator steers from seen pose + its last L seconds of commands
+    params = OperatorParams(reaction_time_s=0.0, steering_noise_rad_per_s=0.0, latency_compensation=1.0)
+    op = SimulatedOperator(params, TURTLEBOT, L_ROUTE, np.random.default_rng(0), perceived_latency_s=1.0)
+    seen = Pose2D(0.0, 0.0, 0.0)
+    sent = [op.command(k * DT, seen, np.zeros((0, 2))) for k in range(40)]  # view frozen: robot "not moving"
+    pred, _ = op._predict(40 * DT, seen)
+    expect = seen
+    for c in sent[-int(1.0 / DT) :]:
+        expect = TURTLEBOT.integrate(expect, c, DT)
+    assert (pred.x, pred.y, pred.theta) == pytest.approx((expect.x, expect.y, expect.theta), abs=1e-9)
+    assert pred.x > 0.2
+
+
+@pytest.mark.parametrize("params", [OperatorParams(), *sample_operators(3, seed=2)])
+def test_zero_perceived_latency_reproduces_the_unadapted_operator(params: OperatorParams) -> None:
+    a = SimulatedOperator(params, TURTLEBOT, L_ROUTE, np.random.default_rng(5))
+    b = SimulatedOperator(params, TURTLEBOT, L_ROUTE, np.random.default_rng(5), perceived_latency_s=0.0)
+    # the adaptation traits do nothing without latency
+    other = dataclasses.replace(params, latency_compensation=0.0, caution_speed_per_s=2.0, wait_fraction=0.9)
+    c = SimulatedOperator(other, TURTLEBOT, L_ROUTE, np.random.default_rng(5))
+    runs = [[(x.v, x.w) for x in drive(op, time_s=20.0)[1]] for op in (a, b, c)]
+    assert runs[0] == runs[1] == runs[2]
+
+
+def test_sampled_latency_traits_leave_the_other_traits_unchanged() -> None:
+    ops = sample_operators(12, seed=0)
+    assert len({p.latency_compensation for p in ops}) == 12
+    assert all(0.0 <= p.latency_compensation <= 1.0 and p.caution_speed_per_s > 0.0 for p in ops)
+    assert any(p.wait_fraction > 0.0 for p in ops) and any(p.wait_fraction == 0.0 for p in ops)
+    assert sample_operators(12, seed=0) == ops
+    # the pre-latency traits come from the same stream as before (first operator, seed 0)
+    rng = np.random.default_rng(0)
+    assert ops[0].reaction_time_s == float(np.clip(rng.normal(0.30, 0.07), 0.18, 0.6))
+
+
+def test_delayed_drive_is_deterministic_with_the_seed() -> None:
+    params = sample_operators(1, seed=4)[0]
+    runs = []
+    for seed in (3, 3, 4):
+        op = SimulatedOperator(params, TURTLEBOT, L_ROUTE, np.random.default_rng(seed), perceived_latency_s=1.5)
+        runs.append([(c.v, c.w) for c in drive_delayed(op, 1.5, time_s=8.0)[1]])
+    assert runs[0] == runs[1]
+    assert runs[0] != runs[2]
+
+
+def test_bad_latency_raises() -> None:
+    with pytest.raises(ConfigurationError):
+        SimulatedOperator(OperatorParams(), TURTLEBOT, L_ROUTE, np.random.default_rng(0), perceived_latency_s=-1.0)
+    with pytest.raises(ConfigurationError):
+        OperatorParams(latency_compensation=1.5)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -45,8 +46,9 @@ def _comparable(rec: EpisodeRecord) -> dict:
 @pytest.mark.parametrize(("name", "controller"), [("doorway", "qp"), ("construction", "linear")])
 def test_same_seed_gives_an_identical_record(name, controller):
     dist = Disturbance(delay_range_s=(0.2, 0.6), jitter_s=0.1, visual_delay_s=0.2, drift_rad_per_s=0.1)
-    a = run_episode(name, controller, seed=3, disturbance=dist)
-    b = run_episode(name, controller, seed=3, disturbance=dist)
+    scen = dataclasses.replace(load_scenario(name), time_limit_s=30.0)  # long enough for people, contacts
+    a = run_episode(scen, controller, seed=3, disturbance=dist)
+    b = run_episode(scen, controller, seed=3, disturbance=dist)
     assert _comparable(a) == _comparable(b)
     for key in SERIES_NAMES:
         if key != "solve_time_s":

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -75,3 +76,23 @@ def test_people_move_in_the_world():
     world.advance(1.0, 100)
     moved = np.hypot(*(world.people_positions() - before).T)
     assert np.all(moved > 0.5)
+
+
+def test_a_person_walking_into_a_standing_robot_is_not_its_fault():
+    s = load_scenario("doorway")
+    layout = dataclasses.replace(build_layout(s, np.random.default_rng(0)), walls=(), circles=(), boxes=(),
+                                 people=(PersonRoute(((-2.0, 0.0), (2.0, 0.0)), 1.2, 0.25, 0.0),))
+    world = World(layout, s.robot_model(), Pose2D(0.5, 0.0, math.pi / 2))
+    world.people[0].yield_gap_m = -10.0  # a person who never waits
+    for _ in range(250):
+        world.step(0.01)
+    assert len(world.collision_events) == 1
+    ev = world.collision_events[0]
+    assert ev.other == "person" and not ev.robot_at_fault
+    # ... and the same contact with the robot driving into the person is
+    layout2 = dataclasses.replace(layout, people=(PersonRoute(((0.0, 1.0), (0.0, 1.0001)), 0.0, 0.25, 0.0),))
+    world2 = World(layout2, s.robot_model(), Pose2D(0.0, 0.0, math.pi / 2))
+    world2.set_command(Twist(0.4, 0.0))
+    for _ in range(300):
+        world2.step(0.01)
+    assert [e.robot_at_fault for e in world2.collision_events] == [True]

@@ -176,3 +176,13 @@ def test_cli_through_top_level_parser(tmp_path, capsys):
     assert (tmp_path / "report.md").is_file()
     assert cli.main(["study", "validation", "--controllers", "qp,lqr", "--out", str(tmp_path / "x")]) == 2
     assert "linear-angular" in capsys.readouterr().err
+
+
+def test_rerun_with_another_seed_into_same_folder_is_refused(tmp_path):
+    run_study("validation", tmp_path, episode_fn=fakes.fake_episode, **dict(KW, n_operators=1))
+    with pytest.raises(ValueError, match="another study seed"):
+        run_study("validation", tmp_path, episode_fn=fakes.fake_episode, **dict(KW, n_operators=1, seed=4))
+    # More operators and another controller with the same seed extend the folder.
+    counting = fakes.Counting()
+    counts = run_study("validation", tmp_path, episode_fn=counting, **dict(KW, controllers=("qp", "linear")))
+    assert counts["skipped"] == 8 and counting.calls == 2 * 15 - 8

@@ -42,6 +42,14 @@ def test_all_same_sign_n12_gives_paper_minimum_p():
     assert res.rejected
 
 
+def test_zero_differences_are_dropped():
+    # zero_method="wilcox": d = [0, 1, 2, 3] is tested as [1, 2, 3] -> exact p = 2 / 8.
+    res = paired_test([5.0, 5.0, 5.0, 5.0], [5.0, 6.0, 7.0, 8.0])
+    assert res.n == 4 and res.n_nonzero == 3
+    assert res.p_value == pytest.approx(0.25, abs=1e-12)
+    assert res.rank_biserial == pytest.approx(1.0)
+
+
 def test_all_zero_differences_no_crash():
     res = paired_test([1.0, 2.0, 3.0], [1.0, 2.0, 3.0])
     assert res.p_value == 1.0 and res.note == "no difference" and res.rank_biserial == 0.0

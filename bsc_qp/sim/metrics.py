@@ -9,7 +9,8 @@ Metric names (exactly the keys of ``EpisodeRecord.metrics``):
 ``collisions``             contact onsets with walls, obstacles or people (int)
 ``robot_at_fault_collisions`` onsets where the robot was moving into the contact (int)
 ``min_clearance_m``        min over the episode of the distance from the footprint edge to
-                           the nearest wall/obstacle/person surface, from the geometry [m]
+                           the nearest wall/obstacle/person surface, from the geometry (pymunk
+                           nearest-point query), every physics step when closer than 0.3 m [m]
 ``mean_alpha``             mean agent authority over the control ticks
 ``alpha_total_variation``  sum over ticks of ``|alpha_k - alpha_{k-1}|``
 ``operator_deviation``     mean over ticks with an operator command of

@@ -29,6 +29,30 @@ Jackal) volunteers aged 18-24 driving by joystick/GUI (paper, Sec.
   quantisation into discrete steps (keyboard-like teleoperation).
 * **Arriving.** It slows down over the last ``arrival_slowdown_m`` and stops
   within ``goal_tolerance_m`` of the final waypoint.
+* **Adapting to latency.** Given the round-trip latency it perceives,
+  :math:`L` = ``perceived_latency_s`` (input latency plus visual delay, a
+  constructor argument; 0 = no adaptation, the behaviour above exactly), it
+  drives the way teleoperators learn to under delay:
+
+  - *internal forward model* (a Smith predictor of its own commands): it
+    remembers what it sent and integrates those commands (``robot.integrate``,
+    exact arcs) forward from the pose it sees over :math:`cL`,
+    :math:`c` = ``latency_compensation`` in [0, 1]. With fixed delays and
+    :math:`c = 1` that is the pose at which a command sent now takes effect
+    (the commands sent during the last :math:`L` seconds are exactly those the
+    robot executes between the seen instant and then). It steers from the
+    predicted pose, with the scan points moved into the predicted robot frame;
+  - *caution*: speed :math:`v / (1 + k_v L)` and steering gain / turn rate
+    :math:`g / (1 + k_w L)`, ``caution_speed_per_s`` :math:`k_v`,
+    ``caution_steer_per_s`` :math:`k_w` [1/s];
+  - *move and wait*: while turning on the spot it stops and waits for the view
+    to catch up once the rotation it has sent but not yet seen (the last
+    :math:`L` seconds of its commands) exceeds ``wait_fraction`` of the heading
+    error it sees (0 disables).
+
+  Users in the paper completed every run under 0.5-2 s of delay, more slowly
+  (time differed significantly for every delay, distance only at 2 s; paper,
+  Study 1 results).
 
 :func:`sample_operators` draws a seeded population with plausible spreads.
 """
@@ -89,6 +113,16 @@ class OperatorParams:
             operator slows down [m].
         goal_tolerance_m: The operator stops within this distance of the
             final waypoint [m].
+        latency_compensation: Fraction of the perceived latency its internal
+            forward model covers: 0 = steers from what it sees, 1 = full
+            Smith predictor [-].
+        caution_speed_per_s: Speed scaling with perceived latency ``L``:
+            ``v / (1 + caution_speed_per_s * L)`` [1/s].
+        caution_steer_per_s: Steering gain and turn rate scaling with ``L``:
+            ``/ (1 + caution_steer_per_s * L)`` [1/s].
+        wait_fraction: Move and wait: when turning on the spot, stop once the
+            sent-but-unseen rotation exceeds this fraction of the seen heading
+            error, until the view catches up (0 = never waits) [-].
     """
 
     reaction_time_s: float = 0.3
@@ -109,6 +143,10 @@ class OperatorParams:
     avoid_gain: float = 0.8
     arrival_slowdown_m: float = 0.8
     goal_tolerance_m: float = 0.15
+    latency_compensation: float = 0.8
+    caution_speed_per_s: float = 0.3
+    caution_steer_per_s: float = 0.3
+    wait_fraction: float = 0.0
 
     def __post_init__(self) -> None:
         nonneg = (
@@ -119,6 +157,10 @@ class OperatorParams:
             "avoid_gain",
             "linear_steps",
             "angular_steps",
+            "latency_compensation",
+            "caution_speed_per_s",
+            "caution_steer_per_s",
+            "wait_fraction",
         )
         pos = (
             "noise_correlation_s",
@@ -139,9 +181,11 @@ class OperatorParams:
                 raise ConfigurationError(name, value, "must be a finite number")
             if value < 0.0 or (name in pos and value == 0.0):
                 raise ConfigurationError(name, value, "must be > 0" if name in pos else "must be >= 0")
-        for name in ("linear_saturation", "angular_saturation", "max_turn_rate_fraction"):
+        for name in (
+            "linear_saturation", "angular_saturation", "max_turn_rate_fraction", "latency_compensation", "wait_fraction"
+        ):
             if getattr(self, name) > 1.0:
-                raise ConfigurationError(name, getattr(self, name), "is a fraction of the robot's limit, must be <= 1")
+                raise ConfigurationError(name, getattr(self, name), "is a fraction, must be <= 1")
         if self.deadzone_fraction >= 1.0:
             raise ConfigurationError("deadzone_fraction", self.deadzone_fraction, "must be < 1")
         if self.stop_distance_m >= self.slowdown_distance_m:
@@ -158,6 +202,11 @@ def sample_operators(n: int, seed: int) -> list[OperatorParams]:
     lookahead U(0.5, 1.2) m; angular saturation U(0.5, 1.0); dead zone
     U(0, 0.08); one in four uses a quantised (keyboard-like) input with 5-10
     steps; slowdown distance U(0.5, 1.2) m, stop distance U(0.08, 0.3) m.
+    Latency adaptation (drawn from a second stream, ``default_rng([seed, 1])``,
+    so the traits above are unchanged by it): latency compensation
+    U(0.8, 1.0); caution on speed U(0.15, 0.45) 1/s and on steering
+    U(0.15, 0.45) 1/s; one in two uses move and wait with a wait fraction
+    U(0.6, 1.0).
 
     Args:
         n: Number of operators (>= 0).
@@ -172,6 +221,7 @@ def sample_operators(n: int, seed: int) -> list[OperatorParams]:
     if int(n) != n or n < 0:
         raise ConfigurationError("n", n, "must be an integer >= 0")
     rng = np.random.default_rng(seed)
+    rng_lat = np.random.default_rng([seed, 1])
     out: list[OperatorParams] = []
     for _ in range(int(n)):
         reaction = float(np.clip(rng.normal(0.30, 0.07), 0.18, 0.6))
@@ -190,6 +240,11 @@ def sample_operators(n: int, seed: int) -> list[OperatorParams]:
         stop = float(rng.uniform(0.08, 0.3))
         avoid = float(rng.uniform(0.4, 1.0))
         arrival = float(rng.uniform(0.5, 1.2))
+        compensation = float(rng_lat.uniform(0.8, 1.0))
+        caution_v = float(rng_lat.uniform(0.15, 0.45))
+        caution_w = float(rng_lat.uniform(0.15, 0.45))
+        waits = bool(rng_lat.uniform() < 0.5)
+        wait_fraction = float(rng_lat.uniform(0.6, 1.0))
         out.append(
             OperatorParams(
                 reaction_time_s=reaction,
@@ -210,6 +265,10 @@ def sample_operators(n: int, seed: int) -> list[OperatorParams]:
                 avoid_gain=avoid,
                 arrival_slowdown_m=arrival,
                 goal_tolerance_m=0.15,
+                latency_compensation=compensation,
+                caution_speed_per_s=caution_v,
+                caution_steer_per_s=caution_w,
+                wait_fraction=wait_fraction if waits else 0.0,
             )
         )
     return out
@@ -224,17 +283,30 @@ class SimulatedOperator:
         route: Waypoints in the MAP frame; the last one is where it stops.
         rng: Generator for the steering noise (the caller seeds it; :meth:`reset`
             does not rewind it).
+        perceived_latency_s: Round-trip latency the operator perceives and
+            adapts to: nominal input latency plus visual delay [s]. 0 (default)
+            = no adaptation (no forward model, no caution, no waiting).
 
     Raises:
-        ConfigurationError: The route is empty or not finite.
+        ConfigurationError: The route is empty or not finite, or the latency is negative.
     """
 
     def __init__(
-        self, params: OperatorParams, robot: RobotModel, route: Sequence[tuple[float, float]], rng: np.random.Generator
+        self,
+        params: OperatorParams,
+        robot: RobotModel,
+        route: Sequence[tuple[float, float]],
+        rng: np.random.Generator,
+        *,
+        perceived_latency_s: float = 0.0,
     ) -> None:
         wps = np.asarray(route, dtype=float).reshape(-1, 2)
         if len(wps) == 0 or not np.isfinite(wps).all():
             raise ConfigurationError("route", route, "needs at least one finite (x, y) waypoint")
+        lat = perceived_latency_s
+        if not (isinstance(lat, (int, float)) and math.isfinite(lat) and lat >= 0.0):
+            raise ConfigurationError("perceived_latency_s", lat, "must be a finite number >= 0 [s]")
+        self.perceived_latency_s = float(lat)
         self.params = params
         self.robot = robot
         self.route = wps
@@ -249,6 +321,8 @@ class SimulatedOperator:
         self._noise = 0.0
         self._t_last: float | None = None
         self.arrived = False
+        # commands sent (time [s], Twist), newest last, kept for perceived_latency_s (forward model)
+        self._sent: deque[tuple[float, Twist]] = deque()
 
     # ------------------------------------------------------------------ public
     def command(self, t: float, seen_pose: Pose2D, seen_obstacles_in_robot: np.ndarray) -> Twist:
@@ -266,8 +340,14 @@ class SimulatedOperator:
             wheel-speed limits.
         """
         p = self.params
+        lat = self.perceived_latency_s
         if seen_pose.is_finite() and math.isfinite(t):
-            v_int, w_int = self._intent(seen_pose, np.asarray(seen_obstacles_in_robot, dtype=float).reshape(-1, 2))
+            pts = np.asarray(seen_obstacles_in_robot, dtype=float).reshape(-1, 2)
+            if lat > 0.0:
+                pose, unseen_rad = self._predict(t, seen_pose)
+                v_int, w_int = self._intent(pose, self._move_points(pts, seen_pose, pose), seen_pose, unseen_rad)
+            else:
+                v_int, w_int = self._intent(seen_pose, pts)
             self._buffer.append((float(t), v_int, w_int))
         # the newest intent that is at least reaction_time_s old
         t_react = t - p.reaction_time_s
@@ -278,9 +358,70 @@ class SimulatedOperator:
         else:
             v, w = 0.0, 0.0
         w += self._step_noise(t) if (v != 0.0 or w != 0.0) else 0.0
-        return self._hands(v, w)
+        out = self._hands(v, w)
+        if lat > 0.0 and math.isfinite(t):
+            sent = self._sent
+            sent.append((float(t), out))
+            while len(sent) > 1 and sent[1][0] <= t - lat:
+                sent.popleft()
+        return out
 
     # ------------------------------------------------------------------ helpers
+    def _predict(self, t: float, seen_pose: Pose2D) -> tuple[Pose2D, float]:
+        """Internal forward model: the pose ``c * L`` ahead of the seen one, and the unseen rotation.
+
+        The commands sent during ``[t - L, t]`` are the ones the robot executes
+        from the seen instant until a command sent now takes effect (fixed
+        delays); the model integrates those of ``[t - L, t - L + c L]`` from
+        ``seen_pose`` (each held until the next one; zero before the first).
+
+        Returns:
+            (predicted map pose, rotation sent during the last ``L`` seconds [rad]).
+        """
+        lat = self.perceived_latency_s
+        t0 = t - lat
+        t_pred = t0 + self.params.latency_compensation * lat
+        pose = seen_pose
+        unseen_rad = 0.0
+        sent = self._sent
+        n = len(sent)
+        hold: Twist | None = None  # command being integrated, merged over equal consecutive ones
+        hold_s = 0.0
+        for k in range(n):
+            tk, cmd = sent[k]
+            tk1 = sent[k + 1][0] if k + 1 < n else t
+            lo = max(tk, t0)
+            if tk1 <= lo:
+                continue
+            unseen_rad += cmd.w * (tk1 - lo)
+            dur = min(tk1, t_pred) - lo
+            if dur <= 0.0:
+                continue
+            if hold is not None and cmd == hold:
+                hold_s += dur
+                continue
+            if hold is not None:
+                pose = self.robot.integrate(pose, hold, hold_s)
+            hold, hold_s = cmd, dur
+        if hold is not None:
+            pose = self.robot.integrate(pose, hold, hold_s)
+        return pose, unseen_rad
+
+    @staticmethod
+    def _move_points(pts: np.ndarray, seen_pose: Pose2D, pose: Pose2D) -> np.ndarray:
+        """Scan points in the frame of ``seen_pose`` re-expressed in the frame of ``pose`` [m]."""
+        if len(pts) == 0:
+            return pts
+        dth = seen_pose.theta - pose.theta
+        c, s = math.cos(dth), math.sin(dth)
+        cp, sp = math.cos(pose.theta), math.sin(pose.theta)
+        dx, dy = seen_pose.x - pose.x, seen_pose.y - pose.y
+        ox, oy = cp * dx + sp * dy, -sp * dx + cp * dy
+        out = np.empty_like(pts)
+        out[:, 0] = c * pts[:, 0] - s * pts[:, 1] + ox
+        out[:, 1] = s * pts[:, 0] + c * pts[:, 1] + oy
+        return out
+
     def _step_noise(self, t: float) -> float:
         """Advance the Ornstein-Uhlenbeck steering noise to time ``t`` and return it [rad/s]."""
         p = self.params
@@ -360,9 +501,20 @@ class SimulatedOperator:
             i, s = i + 1, 0.0
         return float(wps[-1, 0]), float(wps[-1, 1])
 
-    def _intent(self, pose: Pose2D, pts: np.ndarray) -> tuple[float, float]:
-        """What the operator wants to send, from one percept: (v [m/s], w [rad/s])."""
+    def _intent(
+        self, pose: Pose2D, pts: np.ndarray, seen_pose: Pose2D | None = None, unseen_rad: float = 0.0
+    ) -> tuple[float, float]:
+        """What the operator wants to send, from one percept: (v [m/s], w [rad/s]).
+
+        Args:
+            pose: Pose it steers from (seen, or predicted by the forward model), map frame.
+            pts: Scan points in the frame of ``pose`` [m].
+            seen_pose: The pose it actually sees (None: ``pose``, no latency adaptation).
+            unseen_rad: Rotation it sent that the view does not show yet [rad] (move and wait).
+        """
         p = self.params
+        lat = self.perceived_latency_s if seen_pose is not None else 0.0
+        steer_scale = 1.0 / (1.0 + p.caution_steer_per_s * lat)
         robot = self.robot
         end = self.route[-1]
         d_end = math.hypot(end[0] - pose.x, end[1] - pose.y)
@@ -380,14 +532,24 @@ class SimulatedOperator:
         heading_err = math.atan2(yl, xl)
         turn_rate = p.max_turn_rate_fraction * robot.max_angular
         v = min(p.cruise_speed_m_per_s, robot.max_linear)
+        if lat > 0.0:
+            turn_rate *= steer_scale
+            v /= 1.0 + p.caution_speed_per_s * lat
         if on_last or d_end < p.arrival_slowdown_m:
             v *= min(1.0, max(0.25, d_end / p.arrival_slowdown_m))
         if abs(heading_err) > p.turn_in_place_rad:
             v = 0.0
             w = math.copysign(turn_rate, heading_err)
+            if seen_pose is not None and p.wait_fraction > 0.0:
+                # move and wait: enough rotation is on its way; wait for the view to show it
+                c0, s0 = math.cos(seen_pose.theta), math.sin(seen_pose.theta)
+                ex, ey = cx - seen_pose.x, cy - seen_pose.y
+                seen_err = math.atan2(-s0 * ex + c0 * ey, c0 * ex + s0 * ey)
+                if unseen_rad * heading_err > 0.0 and abs(unseen_rad) >= p.wait_fraction * abs(seen_err):
+                    w = 0.0
         else:
             kappa = 2.0 * yl / max(ell2, 1e-6)
-            w = p.steering_gain * v * kappa
+            w = p.steering_gain * steer_scale * v * kappa
             w = min(max(w, -robot.max_angular), robot.max_angular)
         # obstacles close ahead: slow down, and steer away from the more urgent side
         if len(pts):
@@ -419,7 +581,7 @@ class SimulatedOperator:
                     # blocked ahead: turn on the spot toward the route if it is off to a side (slowing the turn
                     # as the heading comes round), else toward the freer side
                     if abs(heading_err) > 0.3:
-                        w = math.copysign(min(turn_rate, 0.3 + 1.5 * abs(heading_err)), heading_err)
+                        w = math.copysign(min(turn_rate, (0.3 + 1.5 * abs(heading_err)) * steer_scale), heading_err)
                     else:
                         side = u_right - u_left
                         if abs(side) < 0.05:

@@ -164,7 +164,9 @@ def plot_overlay(records: Sequence[Any], path: str | Path, labels: Sequence[str]
         lab = labels[i] if labels is not None else rec.controller
         _draw_record(ax, rec, colour_by_alpha=False, colour=colours[(i + 3) % len(colours)], label=lab)
     ax.set_title(title or "paths", fontsize=9)
-    ax.legend(loc="best", fontsize=7)
+    handles, names = ax.get_legend_handles_labels()
+    unique = dict(zip(names, handles, strict=True))  # one legend entry per label
+    ax.legend(unique.values(), unique.keys(), loc="best", fontsize=7)
     ax.autoscale_view()
     fig.tight_layout()
     out = Path(path)

@@ -15,6 +15,12 @@ One control tick (default 20 Hz; physics at 100 Hz):
    gives the command, which the world's low-level controller tracks for the
    next ``physics_hz / control_hz`` physics steps.
 
+Controllers (:func:`make_controller`): ``autonomy`` gets ``operator=None``
+(the simulated operator still runs on its own random stream, so ``op_*``
+series and ``operator_deviation`` say how far the agent was from what the
+operator would have done); ``manual`` runs no agent (``ag_*`` are NaN) and
+brakes while no operator command has arrived yet (the first ``delay_s``).
+
 Success: the scenario's finish rule (goal radius or marker line, true pose)
 is met before ``time_limit_s``. Same seed -> bit-identical record, except the
 ``solve_time_s`` series (wall-clock time).
@@ -235,10 +241,24 @@ def _make_agent(robot: RobotModel) -> Any:
     return DWAAgent(robot)
 
 
-def _make_operator(params: Any, robot: RobotModel, route: Any, rng: np.random.Generator) -> Any:
+def _make_operator(
+    params: Any, robot: RobotModel, route: Any, rng: np.random.Generator, disturbance: Disturbance | None = None
+) -> Any:
+    """The simulated operator; it adapts to the nominal latency of ``disturbance`` that it perceives.
+
+    Perceived latency [s] = nominal input latency (``delay_s + jitter_s / 2``, or the
+    mean of ``delay_range_s`` plus ``jitter_s / 2``) + nominal visual delay
+    (``visual_delay_s`` or the mean of ``visual_delay_range_s``).
+    """
     from .operators import SimulatedOperator
 
-    return SimulatedOperator(params, robot, route, rng)
+    lat = 0.0
+    if disturbance is not None:
+        d = disturbance
+        lat_in = d.delay_s if d.delay_range_s is None else 0.5 * (d.delay_range_s[0] + d.delay_range_s[1])
+        lat_vis = d.visual_delay_s if d.visual_delay_range_s is None else 0.5 * sum(d.visual_delay_range_s)
+        lat = lat_in + 0.5 * d.jitter_s + lat_vis
+    return SimulatedOperator(params, robot, route, rng, perceived_latency_s=lat)
 
 
 # ---------------------------------------------------------------------- the episode
@@ -302,7 +322,7 @@ def run_episode(
     bias = YawRateBias(disturbance.yaw_bias_rad_per_s)
     if operator is None:
         operator = _operator_params_cls()()
-    human = _make_operator(operator, robot, scen.route, rng_op)
+    human = _make_operator(operator, robot, scen.route, rng_op, disturbance)
     human.reset()
     use_agent = controller != "manual"
     agent = _make_agent(robot) if use_agent else None

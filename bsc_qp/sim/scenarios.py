@@ -330,7 +330,7 @@ class _P:
     def err(self, key: str, problem: str) -> ScenarioError:
         return ScenarioError(self.source, key, problem)
 
-    def get(self, d: Any, key: str, path: str, default: Any = ..., ) -> Any:
+    def get(self, d: Any, key: str, path: str, default: Any = ...) -> Any:
         if not isinstance(d, dict):
             raise self.err(path or "<root>", f"expected an object, got {type(d).__name__}")
         if key not in d:

@@ -4,14 +4,17 @@ The scanner casts ``beam_count`` rays over ``fov_rad`` around the robot's
 heading and returns the hit points **in the robot frame** (a local costmap
 in points). Two backends give the same hits:
 
-* ``"numpy"`` (default): one vectorised ray cast against every wall/box
-  segment (offset by the wall's half thickness toward the sensor) and every
-  circle (static obstacles and people) - ~40-70 us for 120 beams in the
-  built-in scenarios;
+* ``"numpy"`` (default): one vectorised ray cast against every wall face
+  (each wall's two faces, offset by its half thickness, plus its round ends
+  as circles), box edge and circle (static obstacles and people);
 * ``"pymunk"``: one ``Space.segment_query_first`` per beam with a
-  ``ShapeFilter`` that excludes the robot - ~3-4 us per beam, i.e. ~400 us for
-  120 beams, so several times slower (measured in
-  ``benchmarks/bench_episode.py``; see its ``scanner`` block).
+  ``ShapeFilter`` that excludes the robot.
+
+Both give the same ranges (tested to 1e-9 m; ~1e-14 m in practice). Best-of-7 time of one scan on
+the 2-core dev machine (``benchmarks/bench_episode.py``, ``scanner_backends_us``):
+numpy ~57-71 us for 90 beams and ~85-107 us for 180 beams; pymunk ~290-325 us
+for 90 beams and ~580-650 us for 180 (~3.5 us per beam). The numpy cast is
+~5-6x faster, so it is the default.
 
 Range noise is gaussian with ``range_noise_m`` standard deviation from the
 generator passed in; beams that hit nothing within ``max_range_m`` give no point.
@@ -75,16 +78,19 @@ class LaserScanner:
             self.angles_rad = np.linspace(-0.5 * c.fov_rad, 0.5 * c.fov_rad, c.beam_count)
         self._dir_robot = np.column_stack((np.cos(self.angles_rad), np.sin(self.angles_rad)))
         self._filter = pymunk.ShapeFilter(mask=pymunk.ShapeFilter.ALL_MASKS() ^ 0b001)
-        # Segment data (constant)
-        a, b = world.segments_a, world.segments_b
-        self._seg_a = a
-        self._seg_e = b - a
-        length = np.hypot(self._seg_e[:, 0], self._seg_e[:, 1])
-        self._seg_n = np.column_stack((-self._seg_e[:, 1], self._seg_e[:, 0])) / np.where(length > 0, length, 1.0)[
-            :, None
-        ]
-        self._seg_r = world.segments_r
-        self._n_seg = len(a)
+        # Segment faces (constant): a wall of half thickness r is seen as its two faces offset by +-r
+        # along the normal (its round ends are circles in ``world.circles_*``); boxes are r = 0 edges.
+        a, b, r = world.segments_a, world.segments_b, world.segments_r
+        e = b - a
+        length = np.hypot(e[:, 0], e[:, 1])
+        n = np.column_stack((-e[:, 1], e[:, 0])) / np.where(length > 0, length, 1.0)[:, None]
+        thick = r > 0.0
+        faces_a = np.vstack((a[~thick], a[thick] + r[thick, None] * n[thick], a[thick] - r[thick, None] * n[thick]))
+        faces_e = np.vstack((e[~thick], e[thick], e[thick]))
+        self._ax, self._ay = faces_a[:, 0].copy(), faces_a[:, 1].copy()
+        self._ex, self._ey = faces_e[:, 0].copy(), faces_e[:, 1].copy()
+        self._k = self._ax * self._ey - self._ay * self._ex  # cross(a, e)
+        self._n_seg = len(faces_a)
         self._circ_c = world.circles_c
         self._circ_r2 = world.circles_r**2
         self._inf_beams = np.full(len(self.angles_rad), np.inf)
@@ -117,15 +123,10 @@ class LaserScanner:
         best = self._inf_beams.copy()
         with np.errstate(divide="ignore", invalid="ignore"):
             if self._n_seg:
-                # each segment offset toward the sensor by its half thickness
-                n = self._seg_n
-                side_r = np.sign((ox - self._seg_a[:, 0]) * n[:, 0] + (oy - self._seg_a[:, 1]) * n[:, 1]) * self._seg_r
-                wx = self._seg_a[:, 0] + side_r * n[:, 0] - ox  # (S,)
-                wy = self._seg_a[:, 1] + side_r * n[:, 1] - oy
-                ex, ey = self._seg_e[:, 0], self._seg_e[:, 1]
+                ex, ey = self._ex, self._ey
                 inv = 1.0 / (dxc * ey - dyc * ex)  # 1 / cross(d, e), (B, S)
-                t = (wx * ey - wy * ex) * inv
-                u = (dyc * wx - dxc * wy) * inv
+                t = (self._k - ox * ey + oy * ex) * inv  # cross(a - o, e) / cross(d, e)
+                u = (dyc * (self._ax - ox) - dxc * (self._ay - oy)) * inv  # cross(a - o, d) / cross(d, e)
                 t[(t < 0.0) | (u < 0.0) | (u > 1.0)] = np.inf
                 np.minimum(best, t.min(axis=1), out=best)
             cc = self._circ_c

@@ -32,16 +32,20 @@ def _cmd_study(args: argparse.Namespace) -> int:
         print(f"error: --jobs must be >= 1, got {args.jobs}", file=sys.stderr)
         return 2
     out = args.out or f"results/study_{args.study}"
-    counts = run_study(
-        args.study,
-        out,
-        controllers=controllers,
-        n_operators=args.operators,
-        seed=args.seed,
-        jobs=args.jobs,
-        progress=not args.no_progress,
-        retry_errors=args.retry_errors,
-    )
+    try:
+        counts = run_study(
+            args.study,
+            out,
+            controllers=controllers,
+            n_operators=args.operators,
+            seed=args.seed,
+            jobs=args.jobs,
+            progress=not args.no_progress,
+            retry_errors=args.retry_errors,
+        )
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     print(
         f"{args.study}: {counts['done']} runs done ({counts['errors']} raised), {counts['skipped']} already in "
         f"{out}/runs.csv; report: {out}/report.md"

@@ -286,7 +286,8 @@ def run_study(
         Counts from :func:`execute_runs`.
 
     Raises:
-        ValueError: Unknown study or controller.
+        ValueError: Unknown study or controller, or ``out_dir`` holds runs of this study made
+            with another seed (mixing them would break the pairing).
     """
     controllers = parse_controllers(controllers)
     if study == "validation":
@@ -297,6 +298,17 @@ def run_study(
         raise ValueError(f"unknown study {study!r}; choose from {list(STUDIES)}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    planned = {(s.operator, s.condition.name): s.seed for s in specs}
+    clash = [
+        r
+        for r in read_rows(out / CSV_NAME)
+        if r["study"] == study and planned.get((r["operator"], r["condition"]), r["seed"]) != r["seed"]
+    ]
+    if clash:
+        raise ValueError(
+            f"{out / CSV_NAME} already holds {len(clash)} {study} runs made with another study seed; "
+            "use another output folder"
+        )
     ops_path = out / "operators.json"
     ops_all = json.loads(ops_path.read_text()) if ops_path.exists() else {}
     seen: dict[int, Any] = {}

@@ -160,8 +160,14 @@ def append_row(csv_path: str | os.PathLike[str], row: Mapping[str, Any]) -> None
     if path.exists():
         size = path.stat().st_size
         with open(path, "rb") as fh:
-            data = fh.read()
-        keep = _complete_prefix_length(data)
+            if size:
+                fh.seek(size - 1)
+            complete = fh.read(1) == b"\n"
+            if complete:
+                keep = size
+            else:  # rare: a crash left a partial line; find the last newline
+                fh.seek(0)
+                keep = _complete_prefix_length(fh.read())
         if keep != size:
             with open(path, "r+b") as fh:
                 fh.truncate(keep)
