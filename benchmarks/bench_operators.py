@@ -18,7 +18,8 @@ pilot-induced-oscillation indicator, counted on the *sent* command with a
 
 Usage::
 
-    python benchmarks/bench_operators.py [--operators 12] [--jobs 2] [--dynamic-operators 7]
+    python benchmarks/bench_operators.py [--operators 12] [--jobs 2] [--dynamic-operators 7] [--seed 0]
+                                         [--only doorway/qp/delay]
 
 Writes ``benchmarks/results/bench_operators.json``.
 """
@@ -87,15 +88,17 @@ def _job(spec: tuple[str, str, str, Disturbance, int, OperatorParams, int]) -> d
     }
 
 
-def build_specs(n_ops: int, n_dyn: int) -> list[tuple[str, str, str, Disturbance, int, OperatorParams, int]]:
-    """All episodes of the benchmark."""
+def build_specs(
+    n_ops: int, n_dyn: int, seed: int = 0
+) -> list[tuple[str, str, str, Disturbance, int, OperatorParams, int]]:
+    """All episodes of the benchmark (population seeds ``seed`` for doorway, ``seed + 1`` for construction/lab)."""
     specs = []
-    for i, params in enumerate(sample_operators(n_ops, seed=0)):
+    for i, params in enumerate(sample_operators(n_ops, seed=seed)):
         specs.append(("doorway", "manual", "none", Disturbance(), i, params, i))
         for ctrl in ("qp", "linear"):
             for name, dist in DOORWAY_CONDITIONS:
                 specs.append(("doorway", ctrl, name, dist, i, params, i))
-    dyn = sample_operators(2 * n_dyn, seed=1)
+    dyn = sample_operators(2 * n_dyn, seed=seed + 1)
     for j, scen in enumerate(("construction", "lab")):
         for i in range(n_dyn):
             idx = j * n_dyn + i
@@ -133,12 +136,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--operators", type=int, default=12, help="doorway operators (paper: 12)")
     ap.add_argument("--dynamic-operators", type=int, default=7, help="operators per construction/lab (paper: 7)")
+    ap.add_argument("--seed", type=int, default=0, help="population seed (doorway; +1 for construction/lab)")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes")
     ap.add_argument("--only", default="", help="run only groups whose 'scenario/controller/condition' contains this")
     ap.add_argument("--out", type=Path, default=Path(__file__).with_name("results") / "bench_operators.json")
     args = ap.parse_args(argv)
 
-    specs = build_specs(args.operators, args.dynamic_operators)
+    specs = build_specs(args.operators, args.dynamic_operators, args.seed)
     if args.only:
         specs = [sp for sp in specs if args.only in f"{sp[0]}/{sp[1]}/{sp[2]}"]
     t0 = time.perf_counter()

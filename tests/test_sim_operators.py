@@ -235,7 +235,9 @@ def test_caution_slows_down_with_latency() -> None:
 
 def test_forward_model_predicts_the_effect_of_sent_commands() -> None:
     # full compensation: the operator steers from seen pose + its last L seconds of commands
-    params = OperatorParams(reaction_time_s=0.0, steering_noise_rad_per_s=0.0, latency_compensation=1.0)
+    params = OperatorParams(
+        reaction_time_s=0.0, steering_noise_rad_per_s=0.0, latency_compensation=1.0, model_trust_tolerance_m=100.0
+    )
     op = SimulatedOperator(params, TURTLEBOT, L_ROUTE, np.random.default_rng(0), perceived_latency_s=1.0)
     seen = Pose2D(0.0, 0.0, 0.0)
     sent = [op.command(k * DT, seen, np.zeros((0, 2))) for k in range(40)]  # view frozen: robot "not moving"
@@ -243,7 +245,8 @@ def test_forward_model_predicts_the_effect_of_sent_commands() -> None:
     expect = seen
     for c in sent[-int(1.0 / DT) :]:
         expect = TURTLEBOT.integrate(expect, c, DT)
-    assert (pred.x, pred.y, pred.theta) == pytest.approx((expect.x, expect.y, expect.theta), abs=1e-9)
+    # the model averages commands over 0.2 s chunks: close to the exact integration, not equal
+    assert (pred.x, pred.y, pred.theta) == pytest.approx((expect.x, expect.y, expect.theta), abs=0.02)
     assert pred.x > 0.2
 
 
@@ -284,3 +287,24 @@ def test_bad_latency_raises() -> None:
         SimulatedOperator(OperatorParams(), TURTLEBOT, L_ROUTE, np.random.default_rng(0), perceived_latency_s=-1.0)
     with pytest.raises(ConfigurationError):
         OperatorParams(latency_compensation=1.5)
+
+
+@pytest.mark.parametrize(
+    ("params", "golden"),
+    [
+        (OperatorParams(), (115.98324950336261, 42.90683105845351, 2.985585149515108, 2.9083372192704644)),
+        (
+            sample_operators(3, seed=2)[1],
+            (120.13004905695573, 54.7692949930001, 2.9730904706431445, 2.9528681417132407),
+        ),
+    ],
+)
+def test_no_latency_matches_the_operator_before_latency_adaptation(
+    params: OperatorParams, golden: tuple[float, float, float, float]
+) -> None:
+    # golden: sum v, sum |w| over 20 s and the final pose, recorded with the operator as it was before the
+    # latency adaptation was added (commit 43b4b81), same route, generator seed and drive loop
+    op = SimulatedOperator(params, TURTLEBOT, L_ROUTE, np.random.default_rng(5))
+    pose, cmds = drive(op, time_s=20.0)
+    got = (sum(c.v for c in cmds), sum(abs(c.w) for c in cmds), pose.x, pose.y)
+    assert got == pytest.approx(golden, rel=1e-12, abs=1e-12)

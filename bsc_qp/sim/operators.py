@@ -45,6 +45,10 @@ Jackal) volunteers aged 18-24 driving by joystick/GUI (paper, Sec.
   - *caution*: speed :math:`v / (1 + k_v L)` and steering gain / turn rate
     :math:`g / (1 + k_w L)`, ``caution_speed_per_s`` :math:`k_v`,
     ``caution_steer_per_s`` :math:`k_w` [1/s];
+  - *model-mismatch check*: it compares what it sees with what it predicted
+    for that view; when they disagree (the robot is blocked, or the agent
+    overrules it) it trusts the model less and steers more from the view
+    (``model_trust_tolerance_m``);
   - *move and wait*: while turning on the spot it stops and waits for the view
     to catch up once the rotation it has sent but not yet seen (the last
     :math:`L` seconds of its commands) exceeds ``wait_fraction`` of the heading
@@ -71,6 +75,11 @@ from ..kinematics import RobotModel
 from ..types import Pose2D, Twist
 
 __all__ = ["OperatorParams", "sample_operators", "SimulatedOperator"]
+
+#: Time step of the operator's internal forward model [s]: its sent commands are averaged over chunks of
+#: this length and each chunk is integrated as one exact arc (a coarse mental model, and a cheap one:
+#: about 13 arcs per tick at 2.5 s of latency instead of 50).
+_MODEL_STEP_S = 0.2
 
 
 @dataclass(frozen=True)
@@ -123,6 +132,14 @@ class OperatorParams:
         wait_fraction: Move and wait: when turning on the spot, stop once the
             sent-but-unseen rotation exceeds this fraction of the seen heading
             error, until the view catches up (0 = never waits) [-].
+        model_trust_tolerance_m: Model-mismatch check of the forward model: when
+            the pose it now sees differs from what it predicted for this view
+            by ``e`` = position error [m] + 0.3 m/rad x heading error [rad], its
+            trust in the model drops to ``clip(2 - e / tolerance, 0, 1)``
+            (full trust below the tolerance, none at twice it), scaling the
+            prediction horizon; trust recovers at 0.5 per second. Models a
+            driver who notices the robot is not doing what was sent (blocked,
+            or overruled by the agent) and goes back to what it sees [m].
     """
 
     reaction_time_s: float = 0.3
@@ -147,6 +164,7 @@ class OperatorParams:
     caution_speed_per_s: float = 0.3
     caution_steer_per_s: float = 0.3
     wait_fraction: float = 0.0
+    model_trust_tolerance_m: float = 0.3
 
     def __post_init__(self) -> None:
         nonneg = (
@@ -174,6 +192,7 @@ class OperatorParams:
             "slowdown_distance_m",
             "arrival_slowdown_m",
             "goal_tolerance_m",
+            "model_trust_tolerance_m",
         )
         for name in nonneg + pos:
             value = getattr(self, name)
@@ -206,7 +225,7 @@ def sample_operators(n: int, seed: int) -> list[OperatorParams]:
     so the traits above are unchanged by it): latency compensation
     U(0.8, 1.0); caution on speed U(0.15, 0.45) 1/s and on steering
     U(0.15, 0.45) 1/s; one in two uses move and wait with a wait fraction
-    U(0.6, 1.0).
+    U(0.6, 1.0); model-mismatch tolerance U(0.3, 0.6) m.
 
     Args:
         n: Number of operators (>= 0).
@@ -245,6 +264,7 @@ def sample_operators(n: int, seed: int) -> list[OperatorParams]:
         caution_w = float(rng_lat.uniform(0.15, 0.45))
         waits = bool(rng_lat.uniform() < 0.5)
         wait_fraction = float(rng_lat.uniform(0.6, 1.0))
+        trust_tol = float(rng_lat.uniform(0.3, 0.6))
         out.append(
             OperatorParams(
                 reaction_time_s=reaction,
@@ -269,6 +289,7 @@ def sample_operators(n: int, seed: int) -> list[OperatorParams]:
                 caution_speed_per_s=caution_v,
                 caution_steer_per_s=caution_w,
                 wait_fraction=wait_fraction if waits else 0.0,
+                model_trust_tolerance_m=trust_tol,
             )
         )
     return out
@@ -323,6 +344,10 @@ class SimulatedOperator:
         self.arrived = False
         # commands sent (time [s], Twist), newest last, kept for perceived_latency_s (forward model)
         self._sent: deque[tuple[float, Twist]] = deque()
+        # forward-model predictions (time [s] at which that view is due, predicted pose), and the trust in them
+        self._predictions: deque[tuple[float, Pose2D]] = deque()
+        self._trust = 1.0
+        self._t_trust: float | None = None
 
     # ------------------------------------------------------------------ public
     def command(self, t: float, seen_pose: Pose2D, seen_obstacles_in_robot: np.ndarray) -> Twist:
@@ -373,20 +398,22 @@ class SimulatedOperator:
         The commands sent during ``[t - L, t]`` are the ones the robot executes
         from the seen instant until a command sent now takes effect (fixed
         delays); the model integrates those of ``[t - L, t - L + c L]`` from
-        ``seen_pose`` (each held until the next one; zero before the first).
+        ``seen_pose`` (each held until the next one; zero before the first),
+        averaged over chunks of ``_MODEL_STEP_S``.
 
         Returns:
             (predicted map pose, rotation sent during the last ``L`` seconds [rad]).
         """
         lat = self.perceived_latency_s
         t0 = t - lat
-        t_pred = t0 + self.params.latency_compensation * lat
+        horizon = self._update_trust(t, seen_pose) * self.params.latency_compensation * lat
+        t_pred = t0 + horizon
         pose = seen_pose
         unseen_rad = 0.0
         sent = self._sent
         n = len(sent)
-        hold: Twist | None = None  # command being integrated, merged over equal consecutive ones
-        hold_s = 0.0
+        # a coarse internal model: commands averaged over chunks of _MODEL_STEP_S, one exact arc per chunk
+        sum_v = sum_w = sum_s = 0.0
         for k in range(n):
             tk, cmd = sent[k]
             tk1 = sent[k + 1][0] if k + 1 < n else t
@@ -397,15 +424,32 @@ class SimulatedOperator:
             dur = min(tk1, t_pred) - lo
             if dur <= 0.0:
                 continue
-            if hold is not None and cmd == hold:
-                hold_s += dur
-                continue
-            if hold is not None:
-                pose = self.robot.integrate(pose, hold, hold_s)
-            hold, hold_s = cmd, dur
-        if hold is not None:
-            pose = self.robot.integrate(pose, hold, hold_s)
+            sum_v += cmd.v * dur
+            sum_w += cmd.w * dur
+            sum_s += dur
+            if sum_s >= _MODEL_STEP_S:
+                pose = self.robot.integrate(pose, Twist(sum_v / sum_s, sum_w / sum_s), sum_s)
+                sum_v = sum_w = sum_s = 0.0
+        if sum_s > 0.0:
+            pose = self.robot.integrate(pose, Twist(sum_v / sum_s, sum_w / sum_s), sum_s)
+        self._predictions.append((t + horizon, pose))
         return pose, unseen_rad
+
+    def _update_trust(self, t: float, seen_pose: Pose2D) -> float:
+        """Compare the seen pose with the prediction made for this view; return the trust in [0, 1]."""
+        preds = self._predictions
+        while len(preds) > 1 and preds[1][0] <= t + 1e-9:
+            preds.popleft()
+        target = 1.0
+        if preds and preds[0][0] <= t + 1e-9:
+            _, old = preds.popleft()
+            err = math.hypot(old.x - seen_pose.x, old.y - seen_pose.y)
+            err += 0.3 * abs(math.remainder(old.theta - seen_pose.theta, math.tau))
+            target = min(1.0, max(0.0, 2.0 - err / self.params.model_trust_tolerance_m))
+        dt = 0.0 if self._t_trust is None else max(0.0, t - self._t_trust)
+        self._t_trust = t
+        self._trust = min(target, self._trust + 0.5 * dt)
+        return self._trust
 
     @staticmethod
     def _move_points(pts: np.ndarray, seen_pose: Pose2D, pose: Pose2D) -> np.ndarray:
@@ -537,16 +581,16 @@ class SimulatedOperator:
             v /= 1.0 + p.caution_speed_per_s * lat
         if on_last or d_end < p.arrival_slowdown_m:
             v *= min(1.0, max(0.25, d_end / p.arrival_slowdown_m))
+        waiting = False
+        if seen_pose is not None and p.wait_fraction > 0.0:
+            # move and wait: enough rotation is on its way to close the heading error it sees
+            c0, s0 = math.cos(seen_pose.theta), math.sin(seen_pose.theta)
+            ex, ey = cx - seen_pose.x, cy - seen_pose.y
+            seen_err = math.atan2(-s0 * ex + c0 * ey, c0 * ex + s0 * ey)
+            waiting = unseen_rad * heading_err > 0.0 and abs(unseen_rad) >= p.wait_fraction * abs(seen_err)
         if abs(heading_err) > p.turn_in_place_rad:
             v = 0.0
-            w = math.copysign(turn_rate, heading_err)
-            if seen_pose is not None and p.wait_fraction > 0.0:
-                # move and wait: enough rotation is on its way; wait for the view to show it
-                c0, s0 = math.cos(seen_pose.theta), math.sin(seen_pose.theta)
-                ex, ey = cx - seen_pose.x, cy - seen_pose.y
-                seen_err = math.atan2(-s0 * ex + c0 * ey, c0 * ex + s0 * ey)
-                if unseen_rad * heading_err > 0.0 and abs(unseen_rad) >= p.wait_fraction * abs(seen_err):
-                    w = 0.0
+            w = 0.0 if waiting else math.copysign(turn_rate, heading_err)
         else:
             kappa = 2.0 * yl / max(ell2, 1e-6)
             w = p.steering_gain * steer_scale * v * kappa
@@ -582,6 +626,7 @@ class SimulatedOperator:
                     # as the heading comes round), else toward the freer side
                     if abs(heading_err) > 0.3:
                         w = math.copysign(min(turn_rate, (0.3 + 1.5 * abs(heading_err)) * steer_scale), heading_err)
+                        w = 0.0 if waiting else w
                     else:
                         side = u_right - u_left
                         if abs(side) < 0.05:

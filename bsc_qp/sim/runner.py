@@ -242,22 +242,41 @@ def _make_agent(robot: RobotModel) -> Any:
 
 
 def _make_operator(
-    params: Any, robot: RobotModel, route: Any, rng: np.random.Generator, disturbance: Disturbance | None = None
+    params: Any,
+    robot: RobotModel,
+    route: Any,
+    rng: np.random.Generator,
+    disturbance: Disturbance | None = None,
+    dt_s: float = 0.05,
 ) -> Any:
-    """The simulated operator; it adapts to the nominal latency of ``disturbance`` that it perceives.
+    """The simulated operator; it adapts to the latency of ``disturbance`` that it perceives.
 
-    Perceived latency [s] = nominal input latency (``delay_s + jitter_s / 2``, or the
-    mean of ``delay_range_s`` plus ``jitter_s / 2``) + nominal visual delay
-    (``visual_delay_s`` or the mean of ``visual_delay_range_s``).
+    Perceived latency [s] = expected input latency + expected visual delay, each the
+    latency a message of the order-keeping channel actually has: ``delay_s`` for a
+    fixed delay; for a per-message range (or jitter) the expectation of
+    ``max_j (X_{n-j} - j dt_s)`` - messages sent every ``dt_s`` that may not overtake -
+    which exceeds the range's mean (0.5-1.5 s at 20 Hz: 1.26 s, not 1.0 s).
     """
     from .operators import SimulatedOperator
+
+    def order_kept(lo: float, hi: float) -> float:
+        # E[max_j (lo + U_{n-j} - j dt)], U ~ uniform(0, hi - lo): lo + int_0^w (1 - prod_j F(x + j dt)) dx
+        w = hi - lo
+        if w <= 1e-12 or dt_s <= 0.0:
+            return lo + 0.5 * max(w, 0.0)
+        xs = np.linspace(0.0, w, 201)
+        cdf = np.ones_like(xs)
+        for j in range(int(math.ceil(w / dt_s)) + 1):
+            cdf *= np.clip((xs + j * dt_s) / w, 0.0, 1.0)
+        return lo + float(np.sum(0.5 * (2.0 - cdf[1:] - cdf[:-1]) * np.diff(xs)))
 
     lat = 0.0
     if disturbance is not None:
         d = disturbance
-        lat_in = d.delay_s if d.delay_range_s is None else 0.5 * (d.delay_range_s[0] + d.delay_range_s[1])
-        lat_vis = d.visual_delay_s if d.visual_delay_range_s is None else 0.5 * sum(d.visual_delay_range_s)
-        lat = lat_in + 0.5 * d.jitter_s + lat_vis
+        lo, hi = d.delay_range_s if d.delay_range_s is not None else (d.delay_s, d.delay_s)
+        lat = order_kept(lo, hi + d.jitter_s)  # range plus jitter: approximated by one wider uniform range
+        vlo, vhi = d.visual_delay_range_s if d.visual_delay_range_s is not None else (d.visual_delay_s,) * 2
+        lat += order_kept(vlo, vhi)
     return SimulatedOperator(params, robot, route, rng, perceived_latency_s=lat)
 
 
@@ -322,7 +341,7 @@ def run_episode(
     bias = YawRateBias(disturbance.yaw_bias_rad_per_s)
     if operator is None:
         operator = _operator_params_cls()()
-    human = _make_operator(operator, robot, scen.route, rng_op, disturbance)
+    human = _make_operator(operator, robot, scen.route, rng_op, disturbance, dt)
     human.reset()
     use_agent = controller != "manual"
     agent = _make_agent(robot) if use_agent else None
