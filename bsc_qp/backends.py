@@ -52,6 +52,16 @@ class QPBackend:
         """Solve one QP; returns (x or None, status text, solver time [s])."""
         raise NotImplementedError
 
+    def solve_stacked(
+        self, P: np.ndarray, q: np.ndarray, M: np.ndarray, upper: np.ndarray, lower: np.ndarray, n_eq: int
+    ) -> tuple[np.ndarray | None, str, float]:
+        """Solve with rows stacked as ``M = [A; G]``, ``upper = [b; h]`` (``lower[:n_eq] = b``).
+
+        The controller keeps its rows in this layout; backends that can read it
+        directly (DAQP) override this to skip the split and copies.
+        """
+        return self.solve(P, q, M[n_eq:], upper[n_eq:], M[:n_eq], upper[:n_eq])
+
 
 _DAQP_STATUS = {
     1: "optimal",
@@ -82,50 +92,38 @@ class DaqpBackend(QPBackend):
         self._model: Any = None
         self._shape: tuple[int, int, int] | None = None
         self._settings = {"primal_tol": primal_tol, **settings}
-        self._Aall: np.ndarray | None = None
-        self._bu: np.ndarray | None = None
-        self._bl: np.ndarray | None = None
-        self._sense: np.ndarray | None = None
 
     def solve(self, P, q, G, h, A, b):  # type: ignore[no-untyped-def]
-        n = P.shape[0]
-        me, mi = A.shape[0], G.shape[0]
-        shape = (n, me, mi)
-        if shape != self._shape:
-            self._Aall = np.zeros((me + mi, n))
-            self._bu = np.zeros(me + mi)
-            self._bl = np.full(me + mi, -_BIG)
-            self._sense = np.zeros(me + mi, dtype=np.int32)
-            self._sense[:me] = 5
-        Aall, bu, bl = self._Aall, self._bu, self._bl
-        assert Aall is not None and bu is not None and bl is not None
-        Aall[:me] = A
-        Aall[me:] = G
-        bu[:me] = b
-        bu[me:] = h
-        bl[:me] = b
+        M = np.vstack((A, G))
+        upper = np.concatenate((b, h))
+        lower = np.concatenate((b, np.full(G.shape[0], -_BIG)))
+        return self.solve_stacked(P, q, M, upper, lower, A.shape[0])
+
+    def _run(self, t0: float) -> tuple[np.ndarray | None, str, float]:
+        x, _f, flag, _info = self._model.solve()
+        dt = time.perf_counter() - t0
+        if flag != 1:
+            self._shape = None  # rebuild the workspace next time
+            return None, _DAQP_STATUS.get(int(flag), f"daqp_exitflag_{int(flag)}"), dt
+        return x, "optimal", dt
+
+    def solve_stacked(self, P, q, M, upper, lower, n_eq):  # type: ignore[no-untyped-def]
+        shape = (P.shape[0], n_eq, M.shape[0] - n_eq)
         t0 = time.perf_counter()
         if shape != self._shape:
+            sense = np.zeros(M.shape[0], dtype=np.int32)
+            sense[:n_eq] = 5
             self._model = self._daqp.Model()
-            flag = self._model.setup(P, q, Aall, bu, bl, self._sense.copy())
-            # ``Model.settings`` returns a copy: assign a dict to change it
+            flag = self._model.setup(P, q, M, upper, lower, sense)
             self._model.settings = dict(self._settings)
-            self._shape = shape
             if isinstance(flag, tuple):
                 flag = flag[0]
             if flag < 0:
-                self._shape = None
                 return None, f"setup_failed_{_DAQP_STATUS.get(int(flag), flag)}", time.perf_counter() - t0
+            self._shape = shape
         else:
-            # sense is not passed again: DAQP keeps the last active set as a warm start
-            self._model.update(H=P, f=q, A=Aall, bupper=bu, blower=bl)
-        x, _f, flag, _info = self._model.solve()
-        dt = time.perf_counter() - t0
-        status = _DAQP_STATUS.get(int(flag), f"daqp_exitflag_{int(flag)}")
-        if flag != 1:
-            self._shape = None  # rebuild the workspace next time
-            return None, status, dt
-        return np.asarray(x, dtype=float), status, dt
+            self._model.update(H=P, f=q, A=M, bupper=upper, blower=lower)
+        return self._run(t0)
 
 
 class OsqpBackend(QPBackend):

@@ -45,7 +45,7 @@ from .arbitration import AlphaLaw
 from .backends import QPBackend, make_backend
 from .controller import ControlResult, SharedController, _BadInput
 from .exceptions import ConfigurationError, InvalidInput, SolverFailure
-from .kinematics import RobotModel
+from .kinematics import DifferentialDrive, RobotModel
 from .tasks import (
     N_X,
     AccelerationLimits,
@@ -185,6 +185,7 @@ class BlendedQPController(SharedController):
         self._inequalities: tuple[Any, ...] = (VelocityLimits(), AccelerationLimits())
         if obstacle_barrier is not None:
             self._inequalities += (obstacle_barrier,)
+        self._diff_drive = isinstance(robot, DifferentialDrive)
         self._free = self.primary.weights == 0.0
         self._needs_stage2 = priority == "strict" and bool(np.any(self._free)) and len(self.secondary) > 0
         # one fixed-shape buffer set, reused every tick
@@ -199,10 +200,25 @@ class BlendedQPController(SharedController):
             mi += k
         self._P = np.zeros((N_X, N_X))
         self._q = np.zeros(N_X)
-        self._G = np.zeros((mi, N_X))
-        self._h = np.zeros(mi)
-        self._A = np.zeros((me, N_X))
-        self._b = np.zeros(me)
+        # equality rows first, then the inequality rows, in one stacked buffer (DAQP's layout,
+        # so the default backend reads them without a copy); A, b, G, h are views into it
+        self._M = np.zeros((me + mi, N_X))
+        self._upper = np.zeros(me + mi)
+        self._lower = np.full(me + mi, -1e30)
+        self._A, self._G = self._M[:me], self._M[me:]
+        self._b, self._h = self._upper[:me], self._upper[me:]
+        # fast path for the default limit rows: one product G_u K for speed, wheel and acceleration rows
+        self._fast_limits = (
+            len(self._inequalities) >= 2
+            and type(self._inequalities[0]) is VelocityLimits
+            and type(self._inequalities[1]) is AccelerationLimits
+        )
+        Gu_vel, hu_vel, _ = robot.velocity_rows()
+        n_u = robot.n_u
+        self._n_vel = Gu_vel.shape[0]
+        self._Gu_limits = np.vstack((Gu_vel, np.eye(n_u), -np.eye(n_u)))
+        if self._fast_limits:
+            self._h[: self._n_vel] = hu_vel  # constant
         self._ineq_labels: tuple[str, ...] = tuple(labels)
         self._eq_labels: tuple[str, ...] = tuple(f"nonholonomic_{i}" for i in range(me))
         self._slack_row = labels.index("slack_nonneg") if "slack_nonneg" in labels else -1
@@ -257,12 +273,22 @@ class BlendedQPController(SharedController):
         P[3, 3] = barrier.slack_quadratic if barrier is not None else 1.0
         q[3] = barrier.slack_linear if barrier is not None else 0.0
         G, h = self._G, self._h
-        for con, rows in self._row_slices:
+        slices = self._row_slices
+        if self._fast_limits:
+            nv, n_u = self._n_vel, self.robot.n_u
+            end = nv + 2 * n_u
+            np.matmul(self._Gu_limits, ctx.K, out=G[:end, :3])
+            step = self.robot.accel_bounds() * ctx.dt
+            np.add(ctx.u_prev, step, out=h[nv : nv + n_u])
+            np.subtract(step, ctx.u_prev, out=h[nv + n_u : end])
+            slices = slices[2:]
+        for con, rows in slices:
             con.fill_qp_inequalities(ctx, G[rows], h[rows])
         if self._A.shape[0]:
             A3, b = self.robot.equality_rows(ctx.pose.theta)
             self._A[:, :3] = A3
             self._b[:] = b
+            self._lower[: b.shape[0]] = b
 
     def build_qp(
         self,
@@ -381,17 +407,21 @@ class BlendedQPController(SharedController):
         obstacles_in_robot: np.ndarray,
         dt: float,
         alpha: float,
+        obstacle_dist: np.ndarray | None = None,
     ) -> ControlResult:
         robot = self.robot
         ctx = self._context(pose, operator, autonomy, goal, obstacles_in_robot, dt, alpha)
+        ctx.obstacle_dist = obstacle_dist
         self._assemble(ctx)
-        ref = robot.u_to_twist(ctx.K @ ctx.xi_ref)
+        ref = robot.u_to_twist((1.0 - alpha) * ctx.u_op + alpha * ctx.u_ag)
         if self.fail_next_solve:
             self.fail_next_solve = False
             x, status, t_solve = None, "injected_failure", 0.0
         else:
             try:
-                x, status, t_solve = self._backend.solve(self._P, self._q, self._G, self._h, self._A, self._b)
+                x, status, t_solve = self._backend.solve_stacked(
+                    self._P, self._q, self._M, self._upper, self._lower, self._A.shape[0]
+                )
             except Exception as exc:  # a backend bug must not stop the robot loop
                 x, status, t_solve = None, f"backend raised {exc!r}", 0.0
         stages = 1
@@ -401,22 +431,28 @@ class BlendedQPController(SharedController):
             stages = 2
             if status2 not in ("optimal",):
                 status = f"{status}; {status2}"
-        if x is None or not np.isfinite(x).all():
+        if x is None or not all(map(math.isfinite, x.tolist())):
             return self._brake_result(
                 ctx, alpha, "solver_failed", f"QP backend {self.backend_name!r}: {status}", ref, t_solve, stages
             )
-        u = ctx.K @ x[:3]
-        if not robot.is_within_limits(u, ctx.u_prev, dt, tol=1e-6) or (
-            self._A.shape[0] and float(np.max(np.abs(self._A @ x - self._b))) > 1e-6
-        ):
+        xl = x.tolist()
+        if self._diff_drive:
+            # u = K(theta) xi and the nonholonomic residual, in scalars (cheaper than numpy here)
+            c, s = math.cos(pose.theta), math.sin(pose.theta)
+            u = np.array([c * xl[0] + s * xl[1], xl[2]])
+            eq_residual = abs(-s * xl[0] + c * xl[1])
+        else:
+            u = ctx.K @ x[:3]
+            eq_residual = float(np.abs(self._A @ x - self._b).max()) if self._A.shape[0] else 0.0
+        if not robot.is_within_limits(u, ctx.u_prev, dt, tol=1e-6) or eq_residual > 1e-6:
             reason = f"QP backend {self.backend_name!r} answer breaks the limits ({status})"
             return self._brake_result(ctx, alpha, "solver_inaccurate", reason, ref, t_solve, stages)
-        # remove round-off beyond the limits (no-op for a feasible answer)
-        u = robot.saturate(u, ctx.u_prev, dt)
+        if not robot.is_within_limits(u, ctx.u_prev, dt, tol=1e-12):
+            u = robot.saturate(u, ctx.u_prev, dt)  # remove round-off beyond the limits
         labels = self._ineq_labels
         gap = self._h - self._G @ x
         active = tuple(labels[i] for i in np.flatnonzero(gap <= _ACTIVE_TOL) if i != self._slack_row)
-        slack = float(max(x[3], 0.0))
+        slack = max(xl[3], 0.0)
         return ControlResult(
             command=robot.u_to_twist(u),
             alpha=alpha,

@@ -252,6 +252,7 @@ class SharedController:
                 raise InvalidInput(bad.field, bad.value, bad.problem) from None
             return self._fallback(self._last_dt, "invalid_input", f"{bad.field}: {bad.problem}", t0)
         self._last_dt = dt
+        dist = np.sqrt(obs[:, 0] * obs[:, 0] + obs[:, 1] * obs[:, 1]) if obs.shape[0] else None
 
         op_ok = op is not None and oa <= self.operator_timeout_s
         ag_ok = ag is not None and aa <= self.autonomy_timeout_s
@@ -259,7 +260,7 @@ class SharedController:
         if op_ok and ag_ok:
             assert op is not None and ag is not None
             d = math.hypot(g[0] - pose.x, g[1] - pose.y) if g is not None else math.inf
-            ctx = AlphaContext(d, op, ag, self._clearance(obs), dt)
+            ctx = AlphaContext(d, op, ag, self._clearance(obs, dist), dt)
             try:
                 a = float(self.alpha_law(ctx))
             except Exception as exc:  # a user law must not stop the robot loop
@@ -279,7 +280,7 @@ class SharedController:
             text = self._stale_text(op, oa, "operator") + "; " + self._stale_text(ag, aa, "autonomy")
             return self._fallback(dt, "stale_inputs", text, t0)
         assert op is not None and ag is not None
-        result = self._compute(pose, op, ag, g, obs, dt, a)
+        result = self._compute(pose, op, ag, g, obs, dt, a, dist)
         if reason is not None:
             result.reason = reason if result.reason is None else f"{reason}; {result.reason}"
         self._u_prev = self.robot.twist_to_u(result.command)
@@ -292,11 +293,14 @@ class SharedController:
         timeout = self.operator_timeout_s if name == "operator" else self.autonomy_timeout_s
         return f"{name} command stale ({age:.3g} s > {timeout:.3g} s)"
 
-    def _clearance(self, obstacles_in_robot: np.ndarray) -> float:
+    def _clearance(self, obstacles_in_robot: np.ndarray, dist: np.ndarray | None = None) -> float:
+        """Distance from the footprint's edge to the nearest obstacle point [m] (inf when none)."""
         if obstacles_in_robot.shape[0] == 0:
             return math.inf
-        x, y = obstacles_in_robot[:, 0], obstacles_in_robot[:, 1]
-        return math.sqrt(float((x * x + y * y).min())) - self.robot.radius
+        if dist is None:
+            x, y = obstacles_in_robot[:, 0], obstacles_in_robot[:, 1]
+            dist = np.sqrt(x * x + y * y)
+        return float(dist.min()) - self.robot.radius
 
     def _fallback(self, dt: float, status: str, reason: str, t0: float) -> ControlResult:
         u = self.robot.brake(self._u_prev, dt)
@@ -319,5 +323,7 @@ class SharedController:
         obstacles_in_robot: np.ndarray,
         dt: float,
         alpha: float,
+        obstacle_dist: np.ndarray | None = None,
     ) -> ControlResult:
+        """The controller's answer for validated, fresh inputs and a clipped alpha."""
         raise NotImplementedError

@@ -60,6 +60,7 @@ class LinearBlendController(SharedController):
         obstacles_in_robot: np.ndarray,
         dt: float,
         alpha: float,
+        obstacle_dist: np.ndarray | None = None,
     ) -> ControlResult:
         robot = self.robot
         u_op = robot.twist_to_u(operator)

@@ -21,7 +21,7 @@ of the obstacle barrier rows. The QP of one tick is
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -66,6 +66,8 @@ class TickContext:
         dt: Control period [s].
         goal: Goal (x, y) [m] in the pose's frame, or None.
         obstacles_in_robot: Obstacle points (N, 2) [m] in the robot frame.
+        obstacle_dist: Their distances from the robot's centre [m] (computed if None).
+        barrier_points: Set by :class:`ObstacleBarrier`: the points that got a row.
     """
 
     robot: RobotModel
@@ -81,7 +83,8 @@ class TickContext:
     dt: float
     goal: np.ndarray | None
     obstacles_in_robot: np.ndarray
-    extras: dict = field(default_factory=dict)
+    obstacle_dist: np.ndarray | None = None
+    barrier_points: np.ndarray | None = None
 
 
 def _weights3(name: str, weights: tuple[float, float, float] | float) -> np.ndarray:
@@ -392,12 +395,16 @@ class ObstacleBarrier(InequalityConstraint):
         """Points that get a row: nearest per angular sector within the influence range, (M, 2)."""
         return self._select(obstacles_in_robot, radius)[0]
 
-    def _select(self, pts: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    def _select(
+        self, pts: np.ndarray, radius: float, dist: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         if pts.shape[0] == 0:
             return pts, np.zeros(0)
-        dist = np.sqrt(pts[:, 0] * pts[:, 0] + pts[:, 1] * pts[:, 1])
-        keep = (dist > 1e-9) & (dist <= radius + self.safety_distance_m + self.influence_m)
-        if not keep.all():
+        if dist is None:
+            dist = np.sqrt(pts[:, 0] * pts[:, 0] + pts[:, 1] * pts[:, 1])
+        reach = radius + self.safety_distance_m + self.influence_m
+        if not (dist.max() <= reach and dist.min() > 1e-9):
+            keep = (dist > 1e-9) & (dist <= reach)
             pts, dist = pts[keep], dist[keep]
         if pts.shape[0] <= self.max_points:
             return pts, dist
@@ -419,14 +426,14 @@ class ObstacleBarrier(InequalityConstraint):
         m = self.max_points
         G.fill(0.0)
         h.fill(1.0)
-        pts, dist = self._select(ctx.obstacles_in_robot, ctx.robot.radius)
+        pts, dist = self._select(ctx.obstacles_in_robot, ctx.robot.radius, ctx.obstacle_dist)
         k = pts.shape[0]
-        ctx.extras["barrier_points"] = pts
+        ctx.barrier_points = pts
         if k:
             c, s = math.cos(ctx.pose.theta), math.sin(ctx.pose.theta)
-            # unit normals rotated into the world frame: R(theta) n
-            np.matmul(pts, np.array([[c, s], [-s, c]]), out=G[:k, :2])
-            G[:k, :2] /= dist[:, None]
+            # unit normals rotated into the world frame: R(theta) p / |p|
+            inv = 1.0 / dist
+            np.matmul(pts * inv[:, None], np.array([[c, s], [-s, c]]), out=G[:k, :2])
             G[:k, 3] = -1.0
             gamma = min(1.0, self.decay_rate(ctx.robot) * ctx.dt)
             np.multiply(dist - (ctx.robot.radius + self.safety_distance_m), gamma / ctx.dt, out=h[:k])
