@@ -24,6 +24,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal, Protocol
 
+from ._checks import positive, real
 from .exceptions import ConfigurationError
 from .types import Twist
 
@@ -75,8 +76,7 @@ def clip_alpha(value: float) -> float:
 
 
 def _check_positive(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
-        raise ConfigurationError(name, value, "must be a finite number > 0")
+    positive(name, value)
 
 
 @dataclass(frozen=True)
@@ -155,7 +155,7 @@ class ObstacleDistanceAlpha:
     def __post_init__(self) -> None:
         _check_positive("d0", self.d0)
         _check_positive("c0", self.c0)
-        if not (math.isfinite(self.alpha_min) and 0.0 <= self.alpha_min <= 1.0):
+        if not 0.0 <= real("alpha_min", self.alpha_min) <= 1.0:
             raise ConfigurationError("alpha_min", self.alpha_min, "must lie in [0, 1]")
 
     def __call__(self, ctx: AlphaContext) -> float:
@@ -175,7 +175,7 @@ class ConstantAlpha:
     value: float = 0.5
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.value, (int, float)) and math.isfinite(self.value) and 0.0 <= self.value <= 1.0):
+        if not 0.0 <= real("value", self.value) <= 1.0:
             raise ConfigurationError("value", self.value, "must lie in [0, 1]")
 
     def __call__(self, ctx: AlphaContext) -> float:

@@ -80,7 +80,7 @@ class DaqpBackend(QPBackend):
 
     Args:
         primal_tol: DAQP's primal feasibility tolerance (its default 1e-6 is
-            loosened here to 1e-10 so every row holds to 1e-9).
+            tightened here to 1e-10 so every row holds to 1e-9).
     """
 
     name = "daqp"
@@ -93,7 +93,9 @@ class DaqpBackend(QPBackend):
         self._shape: tuple[int, int, int] | None = None
         self._settings = {"primal_tol": primal_tol, **settings}
 
-    def solve(self, P, q, G, h, A, b):  # type: ignore[no-untyped-def]
+    def solve(
+        self, P: np.ndarray, q: np.ndarray, G: np.ndarray, h: np.ndarray, A: np.ndarray, b: np.ndarray
+    ) -> tuple[np.ndarray | None, str, float]:
         M = np.vstack((A, G))
         upper = np.concatenate((b, h))
         lower = np.concatenate((b, np.full(G.shape[0], -_BIG)))
@@ -105,9 +107,11 @@ class DaqpBackend(QPBackend):
         if flag != 1:
             self._shape = None  # rebuild the workspace next time
             return None, _DAQP_STATUS.get(int(flag), f"daqp_exitflag_{int(flag)}"), dt
-        return x, "optimal", dt
+        return np.array(x, dtype=float), "optimal", dt  # a copy: DAQP may reuse its buffer
 
-    def solve_stacked(self, P, q, M, upper, lower, n_eq):  # type: ignore[no-untyped-def]
+    def solve_stacked(
+        self, P: np.ndarray, q: np.ndarray, M: np.ndarray, upper: np.ndarray, lower: np.ndarray, n_eq: int
+    ) -> tuple[np.ndarray | None, str, float]:
         shape = (P.shape[0], n_eq, M.shape[0] - n_eq)
         t0 = time.perf_counter()
         if shape != self._shape:
@@ -149,7 +153,9 @@ class OsqpBackend(QPBackend):
         )
         self._settings.update(settings)
 
-    def solve(self, P, q, G, h, A, b):  # type: ignore[no-untyped-def]
+    def solve(
+        self, P: np.ndarray, q: np.ndarray, G: np.ndarray, h: np.ndarray, A: np.ndarray, b: np.ndarray
+    ) -> tuple[np.ndarray | None, str, float]:
         n = P.shape[0]
         me, mi = A.shape[0], G.shape[0]
         shape = (n, me, mi)
@@ -228,7 +234,9 @@ class CasadiBackend(QPBackend):
         buf.set_res(f.index_out("x"), xview)
         self._buf, self._trigger = buf, trigger
 
-    def solve(self, P, q, G, h, A, b):  # type: ignore[no-untyped-def]
+    def solve(
+        self, P: np.ndarray, q: np.ndarray, G: np.ndarray, h: np.ndarray, A: np.ndarray, b: np.ndarray
+    ) -> tuple[np.ndarray | None, str, float]:
         n = P.shape[0]
         me, mi = A.shape[0], G.shape[0]
         if (n, me, mi) != self._shape:
@@ -267,7 +275,9 @@ class QpsolversBackend(QPBackend):
         self.name = f"qpsolvers:{solver}"
         self._options = options
 
-    def solve(self, P, q, G, h, A, b):  # type: ignore[no-untyped-def]
+    def solve(
+        self, P: np.ndarray, q: np.ndarray, G: np.ndarray, h: np.ndarray, A: np.ndarray, b: np.ndarray
+    ) -> tuple[np.ndarray | None, str, float]:
         problem = self._qp.Problem(P, q, G, h, A if A.shape[0] else None, b if A.shape[0] else None)
         t0 = time.perf_counter()
         try:

@@ -33,6 +33,7 @@ with ``fallback=True`` and the backend's status. Never NaN, never beyond limits.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -180,7 +181,10 @@ class BlendedQPController(SharedController):
         self.obstacle_barrier = obstacle_barrier
         self.backend_name = backend if isinstance(backend, str) else backend.name
         self._backend = make_backend(backend, **(backend_options or {}))
-        self._backend2 = make_backend(backend, **(backend_options or {})) if isinstance(backend, str) else backend
+        # stage 2 has its own shape, so it gets its own (persistent) backend instance
+        self._backend2 = (
+            make_backend(backend, **(backend_options or {})) if isinstance(backend, str) else copy.deepcopy(backend)
+        )
         # equality rows: the robot model's nonholonomic rows (tasks.NonholonomicConstraint)
         self._inequalities: tuple[Any, ...] = (VelocityLimits(), AccelerationLimits())
         if obstacle_barrier is not None:
@@ -453,12 +457,16 @@ class BlendedQPController(SharedController):
         gap = self._h - self._G @ x
         active = tuple(labels[i] for i in np.flatnonzero(gap <= _ACTIVE_TOL) if i != self._slack_row)
         slack = max(xl[3], 0.0)
+        reason = "obstacle barrier relaxed (slack > 0)" if slack > 1e-9 else None
+        if obstacle_dist is not None and self.obstacle_barrier is not None and float(obstacle_dist.min()) <= 1e-9:
+            note = "obstacle point at the robot's centre ignored (no direction to keep away from)"
+            reason = note if reason is None else f"{reason}; {note}"
         return ControlResult(
             command=robot.u_to_twist(u),
             alpha=alpha,
             fallback=False,
             status=status,
-            reason="obstacle barrier relaxed (slack > 0)" if slack > 1e-9 else None,
+            reason=reason,
             active=active,
             reference=ref,
             solve_time_s=t_solve,

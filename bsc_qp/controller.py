@@ -88,13 +88,28 @@ class _BadInput(Exception):
         self.problem = problem
 
 
-def _finite_twist(name: str, tw: Twist | None) -> Twist | None:
+#: Commands larger than this [m/s or rad/s] are not plausible for any ground robot: bad input.
+_MAX_PLAUSIBLE = 1.0e3
+
+
+def _finite_fields(name: str, obj: Any, values: tuple[Any, ...]) -> None:
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+            raise _BadInput(name, obj, "fields must be real numbers")
+        if not math.isfinite(v):
+            raise _BadInput(name, obj, "contains NaN or inf")
+
+
+def _finite_twist(name: str, tw: Twist | None, holonomic: bool) -> Twist | None:
     if tw is None:
         return None
     if not isinstance(tw, Twist):
         raise _BadInput(name, tw, "expected a Twist or None")
-    if not tw.is_finite():
-        raise _BadInput(name, tw, "contains NaN or inf")
+    _finite_fields(name, tw, (tw.v, tw.w, tw.vy))
+    if max(abs(tw.v), abs(tw.w), abs(tw.vy)) > _MAX_PLAUSIBLE:
+        raise _BadInput(name, tw, f"implausibly large (> {_MAX_PLAUSIBLE:g} m/s or rad/s)")
+    if tw.vy != 0.0 and not holonomic:
+        raise _BadInput(name, tw, "vy must be 0 for a differential drive (it cannot move sideways)")
     return tw
 
 
@@ -176,10 +191,10 @@ class SharedController:
     ) -> tuple[Pose2D, Twist | None, Twist | None, np.ndarray | None, np.ndarray, float, float, float]:
         if not isinstance(pose, Pose2D):
             raise _BadInput("pose", pose, "expected a Pose2D")
-        if not pose.is_finite():
-            raise _BadInput("pose", pose, "contains NaN or inf")
-        op = _finite_twist("operator", operator)
-        ag = _finite_twist("autonomy", autonomy)
+        _finite_fields("pose", pose, (pose.x, pose.y, pose.theta))
+        holonomic = self.robot.n_u == 3
+        op = _finite_twist("operator", operator, holonomic)
+        ag = _finite_twist("autonomy", autonomy, holonomic)
         if goal is None:
             g = None
         else:
@@ -264,6 +279,8 @@ class SharedController:
             try:
                 a = float(self.alpha_law(ctx))
             except Exception as exc:  # a user law must not stop the robot loop
+                if self.strict:
+                    raise InvalidInput("alpha", self.alpha_law, f"the alpha law raised {exc!r}") from exc
                 return self._fallback(dt, "alpha_failed", f"alpha law raised {exc!r}", t0)
             if not math.isfinite(a):
                 if self.strict:

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .exceptions import ConfigurationError
+from ._checks import positive
 from .types import Pose2D, Twist
 
 __all__ = ["RobotModel", "DifferentialDrive", "Omnidirectional", "integrate_arc"]
@@ -35,8 +35,7 @@ _ROUND_OFF = 1e-12
 
 
 def _positive(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
-        raise ConfigurationError(name, value, "must be a finite number > 0")
+    positive(name, value)
 
 
 def integrate_arc(pose: Pose2D, v: float, w: float, dt: float, vy: float = 0.0) -> Pose2D:

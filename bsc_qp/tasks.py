@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._checks import nonnegative, positive
 from .exceptions import ConfigurationError
 from .kinematics import RobotModel
 from .types import Pose2D, wrap_angle
@@ -174,9 +175,7 @@ class SmoothnessTask(Task):
     """
 
     def __init__(self, weight: float = 1.0) -> None:
-        if not (math.isfinite(weight) and weight >= 0):
-            raise ConfigurationError("weight", weight, "must be finite and >= 0")
-        self.weight = float(weight)
+        self.weight = nonnegative("weight", weight)
         self.weights = np.full(3, self.weight)
 
     def reference(self, ctx: TickContext) -> np.ndarray:
@@ -209,13 +208,9 @@ class HeadingTask(Task):
     def __init__(self, mode: str = "travel", gain: float = 2.0, weight: float = 1.0) -> None:
         if mode not in ("travel", "goal"):
             raise ConfigurationError("mode", mode, "choose 'travel' or 'goal'")
-        if not (math.isfinite(gain) and gain > 0):
-            raise ConfigurationError("gain", gain, "must be finite and > 0")
-        if not (math.isfinite(weight) and weight >= 0):
-            raise ConfigurationError("weight", weight, "must be finite and >= 0")
         self.mode = mode
-        self.gain = float(gain)
-        self.weights = np.array([0.0, 0.0, float(weight)])
+        self.gain = positive("gain", gain)
+        self.weights = np.array([0.0, 0.0, nonnegative("weight", weight)])
 
     def desired_heading(self, ctx: TickContext) -> float:
         """theta_des [rad] for this tick."""
@@ -354,28 +349,14 @@ class ObstacleBarrier(InequalityConstraint):
         slack_linear: float = 1.0e3,
         slack_quadratic: float = 1.0e2,
     ) -> None:
-        for name, val in (
-            ("safety_distance_m", safety_distance_m),
-            ("influence_m", influence_m),
-        ):
-            if not (math.isfinite(val) and val >= 0):
-                raise ConfigurationError(name, val, "must be finite and >= 0")
-        if decay_rate_per_s is not None and not (math.isfinite(decay_rate_per_s) and decay_rate_per_s > 0):
-            raise ConfigurationError("decay_rate_per_s", decay_rate_per_s, "must be finite and > 0, or None (auto)")
-        for name, val in (
-            ("slack_linear", slack_linear),
-            ("slack_quadratic", slack_quadratic),
-        ):
-            if not (math.isfinite(val) and val > 0):
-                raise ConfigurationError(name, val, "must be finite and > 0")
-        if not (isinstance(max_points, int) and max_points >= 1):
+        if isinstance(max_points, bool) or not isinstance(max_points, (int, np.integer)) or max_points < 1:
             raise ConfigurationError("max_points", max_points, "must be an int >= 1")
-        self.safety_distance_m = float(safety_distance_m)
-        self.decay_rate_per_s = None if decay_rate_per_s is None else float(decay_rate_per_s)
-        self.max_points = max_points
-        self.influence_m = float(influence_m)
-        self.slack_linear = float(slack_linear)
-        self.slack_quadratic = float(slack_quadratic)
+        self.safety_distance_m = nonnegative("safety_distance_m", safety_distance_m)
+        self.influence_m = nonnegative("influence_m", influence_m)
+        self.decay_rate_per_s = None if decay_rate_per_s is None else positive("decay_rate_per_s", decay_rate_per_s)
+        self.slack_linear = positive("slack_linear", slack_linear)
+        self.slack_quadratic = positive("slack_quadratic", slack_quadratic)
+        self.max_points = int(max_points)
         self._labels = tuple(f"obstacle_{k}" for k in range(max_points)) + ("slack_nonneg",)
 
     def decay_rate(self, robot: RobotModel) -> float:

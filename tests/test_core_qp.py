@@ -176,6 +176,13 @@ BAD_INPUTS = [
     ("dt", dict(dt=0.0)),
     ("dt", dict(dt=float("nan"))),
     ("dt", dict(dt="fast")),
+    ("pose", dict(pose=Pose2D("a", 0.0, 0.0))),
+    ("pose", dict(pose=Pose2D(np.array([1.0, 2.0]), 0.0, 0.0))),
+    ("operator", dict(operator=Twist("a", 0.0))),
+    ("operator", dict(operator=Twist(None, 0.0))),
+    ("operator", dict(operator=Twist(0.1, 1e300))),
+    ("operator", dict(operator=Twist(0.1, 0.0, vy=0.2))),
+    ("autonomy", dict(autonomy=(0.1, 0.0))),
     ("operator_age_s", dict(operator_age_s=float("nan"))),
     ("autonomy_age_s", dict(autonomy_age_s=-1.0)),
 ]
@@ -207,6 +214,34 @@ def test_bad_input_gives_flagged_braking_never_nan(cls, field, bad):
     with pytest.raises(InvalidInput) as err:
         strict.step(**{**_base_kwargs(), **bad})
     assert err.value.field == field
+
+
+def test_strict_mode_raises_for_a_failing_alpha_law():
+    ctrl = BlendedQPController(TB, alpha=lambda ctx: 1 / 0, strict=True)
+    with pytest.raises(InvalidInput) as err:
+        ctrl.step(**_base_kwargs())
+    assert err.value.field == "alpha"
+
+
+def test_obstacle_point_at_the_centre_is_flagged():
+    kw = _base_kwargs()
+    kw["obstacles"] = np.array([[0.0, 0.0], [1.0, 0.2]])
+    res = BlendedQPController(TB).step(**kw)
+    assert not res.fallback and "centre" in res.reason
+
+
+def test_construction_checks_name_the_parameter():
+    from bsc_qp import HeadingTask, SmoothnessTask
+
+    with pytest.raises(ConfigurationError, match="weight"):
+        SmoothnessTask(weight=None)
+    with pytest.raises(ConfigurationError, match="gain"):
+        HeadingTask(gain="x")
+    with pytest.raises(ConfigurationError, match="max_linear"):
+        DifferentialDrive.turtlebot2(max_linear=True)
+    assert DifferentialDrive.turtlebot2(max_linear=np.float32(0.5)).max_linear == 0.5
+    with pytest.raises(ConfigurationError, match="max_points"):
+        ObstacleBarrier(max_points=0)
 
 
 def test_nan_alpha_law_is_caught():
@@ -252,10 +287,12 @@ class _WrongBackend(QPBackend):
 @pytest.mark.parametrize("backend", [_NaNBackend(), _RaisingBackend(), _WrongBackend()], ids=["nan", "raise", "wrong"])
 def test_broken_backend_never_leaks(backend):
     ctrl = BlendedQPController(TB, backend=backend)
+    ctrl.reset(Twist(0.5, -1.0))
     for _ in range(5):
+        prev = TB.twist_to_u(ctrl.last_command)
         res = ctrl.step(**_base_kwargs())
         assert res.fallback
-        assert TB.is_within_limits(TB.twist_to_u(res.command), None, 0.05)
+        assert TB.is_within_limits(TB.twist_to_u(res.command), prev, 0.05)
         assert np.all(np.isfinite(TB.twist_to_u(res.command)))
 
 
@@ -426,3 +463,15 @@ def test_barrier_keeps_nearest_point_per_sector():
         dist = np.hypot(pts[:, 0], pts[:, 1])
         expected = {tuple(pts[np.flatnonzero(sector == k)[np.argmin(dist[sector == k])]]) for k in set(sector)}
         assert {tuple(p) for p in sel} == expected
+
+
+def test_example_control_loop_runs_headless():
+    out = subprocess.run(
+        [sys.executable, "examples/control_loop.py", "--ticks", "400"],
+        capture_output=True,
+        text=True,
+        cwd=__import__("pathlib").Path(__file__).resolve().parents[1],
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "goal reached" in out.stdout
