@@ -181,7 +181,7 @@ class OsqpBackend(QPBackend):
             self._shape = shape
         else:
             self._solver.update(q=q, l=lo, u=up, Px=P[self._pr, self._pc], Ax=M[self._ar, self._ac])
-        res = self._solver.solve()
+        res = self._solver.solve(raise_error=False)
         dt = time.perf_counter() - t0
         status = str(res.info.status).lower().replace(" ", "_")
         if res.info.status_val not in (1,) or res.x is None or not np.all(np.isfinite(res.x)):
