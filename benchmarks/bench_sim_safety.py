@@ -1,7 +1,8 @@
 """Safety grid: robot-at-fault collisions of a controller over delay x drift x scenario x seed.
 
 The full grid behind ``tests/test_sim_runner.py::test_qp_has_no_robot_at_fault_collisions``
-(which runs only a handful of its cells): delay {0, 0.5, 1, 2} s (paper study 1)
+(which runs 4 cells per scenario, a Latin-square selection covering every delay and every
+drift value once, with the time limit capped at 90 s): delay {0, 0.5, 1, 2} s (paper study 1)
 x drift {0, 0.1, 0.3, 0.5} rad/s (paper study 1) x every scenario x ``--seeds`` seeds.
 
 Usage::
@@ -45,7 +46,8 @@ def main(argv: list[str] | None = None) -> int:
                     rows.append({"scenario": name, "delay_s": delay, "drift_rad_per_s": drift, "seed": seed, **m})
                     print(f"{name:12s} delay {delay:3.1f} drift {drift:3.1f} seed {seed}: success {m['success']!s:5s} "
                           f"time {m['time_s']:6.1f} s  collisions {m['collisions']} "
-                          f"(at fault {m['robot_at_fault_collisions']})  min clearance {m['min_clearance_m']:.3f} m",
+                          f"(at fault {m['robot_at_fault_collisions']})  min clearance {m['min_clearance_m']:.3f} m  "
+                          f"stalled {m['stalled_s']:.1f} s",
                           flush=True)
     at_fault = sum(r["robot_at_fault_collisions"] for r in rows)
     summary = {
@@ -54,6 +56,7 @@ def main(argv: list[str] | None = None) -> int:
         "robot_at_fault_collisions": at_fault,
         "collisions": sum(r["collisions"] for r in rows),
         "success_rate": sum(bool(r["success"]) for r in rows) / max(1, len(rows)),
+        "stalled_s_max": max((r["stalled_s"] for r in rows), default=0.0),
         "wall_s": round(time.perf_counter() - t0, 1),
         "rows": rows,
     }

@@ -15,11 +15,38 @@ Also runs as ``python -m bsc_qp``.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 __all__ = ["main", "build_parser"]
+
+
+def _seed(text: str) -> int:
+    """argparse type of ``--seed``: an integer >= 0 (numpy's SeedSequence rejects negatives)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--seed must be an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"--seed must be >= 0, got {value}")
+    return value
+
+
+def _add_study_stubs(sub: argparse._SubParsersAction, exc: ImportError) -> None:
+    """``study`` / ``report`` that explain why the study package is unavailable (exit code 2)."""
+    hint = f"needs the 'sim' extra: pip install -e '.[sim]' (import failed: {exc})"
+    for name in ("study", "report"):
+        # no option prefix: every argument (even "--x") is swallowed, the stub only prints the hint
+        p = sub.add_parser(name, help=f"unavailable: {name} {hint}", add_help=False, prefix_chars="\0")
+        p.add_argument("rest", nargs="*")
+        p.set_defaults(func=lambda args, name=name: _fail(f"{name} {hint}"))
+
+
+def _fail(message: str) -> int:
+    print(f"error: {message}", file=sys.stderr)
+    return 2
 
 
 def _add_run(sub: argparse._SubParsersAction) -> None:
@@ -35,7 +62,7 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--visual-delay", type=float, default=0.0, help="operator sees the world this late [s]")
     p.add_argument("--drift", type=float, default=0.0, help="paper's odometry drift [rad/s]")
     p.add_argument("--yaw-bias", type=float, default=0.0, help="published code's drift: operator yaw-rate bias [rad/s]")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0, help="seed of every random stream (integer >= 0)")
     p.add_argument("--control-hz", type=float, default=20.0)
     p.add_argument("--physics-hz", type=float, default=100.0)
     p.add_argument("--out", type=Path, default=None, help="write the episode record as JSON")
@@ -46,7 +73,7 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
 def _add_demo(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="doorway with 1 s delay and 0.3 rad/s drift: qp vs linear vs manual")
     p.add_argument("--out", type=Path, default=Path("demo_out"), help="output directory (default demo_out/)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_seed, default=0, help="seed of every random stream (integer >= 0)")
     p.set_defaults(func=_cmd_demo)
 
 
@@ -58,10 +85,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_demo(sub)
     try:
         from .study import cli as study_cli
-
+    except ImportError as exc:
+        _add_study_stubs(sub, exc)
+    else:
         study_cli.register(sub)
-    except (ImportError, AttributeError):
-        pass
     return parser
 
 
@@ -137,10 +164,23 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``bsc-qp``; returns the process exit code."""
+    """Entry point of ``bsc-qp``; returns the process exit code.
+
+    User errors (bad configuration values, missing or malformed files) print one
+    ``error: ...`` line to stderr and return 2, like argparse's own usage errors.
+    """
+    from .exceptions import BscQPError
+
     parser = build_parser()
     args = parser.parse_args(list(argv) if argv is not None else None)
-    return int(args.func(args) or 0)
+    try:
+        return int(args.func(args) or 0)
+    except json.JSONDecodeError as exc:
+        return _fail(f"invalid JSON: {exc}")
+    except FileNotFoundError as exc:
+        return _fail(f"file not found: {exc.filename or exc}")
+    except (BscQPError, ValueError) as exc:
+        return _fail(str(exc))
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -156,6 +156,35 @@ def test_boxed_in_triggers_recovery_and_keeps_moving() -> None:
     assert agent.recoveries == 0 and agent.replans == 0 and not agent.in_recovery
 
 
+def test_recovery_is_decisive_when_the_executed_command_is_held_near_zero() -> None:
+    # Blended control: the executed twist is the blend with an operator who flips his yaw rate, and the robot
+    # does not move. A window centred on that twist kept the agent's proposals near zero; the recovery must
+    # turn at a meaningful rate (ramped from its own commands) and then drive, whatever the executed twist.
+    robot = TURTLEBOT
+    agent = DWAAgent(robot)
+    c = agent.config
+    pose = Pose2D(0.0, 0.0, 0.0)
+    # a post just ahead-right, the goal straight through it, free space to the left
+    pts = pose.to_local(post(0.45, -0.12, r=0.15, n=24))
+    prev = Twist(0.0, 0.0)
+    outs, in_rec = [], []
+    for k in range(int((c.stuck_time_s + c.recovery_time_s) / c.dt)):
+        current = Twist(0.0, 0.8 if (k // 10) % 2 else -0.8)  # the operator's flipping yaw rate, robot parked
+        out = agent.plan(pose, (3.0, -0.5), pts, current)
+        if agent.in_recovery:
+            assert robot.is_within_limits(robot.twist_to_u(out), robot.twist_to_u(prev), c.dt, tol=1e-7)
+        outs.append(out)
+        in_rec.append(agent.in_recovery)
+        prev = out
+    assert agent.recoveries >= 1
+    rec = [o for o, r in zip(outs, in_rec, strict=True) if r]
+    assert rec
+    w = np.array([o.w for o in rec])
+    assert np.max(np.abs(w)) >= 0.9 * c.recovery_turn_fraction * robot.max_angular
+    big = np.sign(w[np.abs(w) > 0.2])
+    assert np.count_nonzero(np.diff(big)) <= 1  # at most the ramp out of the pre-recovery command, no flipping
+
+
 def test_unreachable_goal_keeps_moving_without_collision() -> None:
     # the goal sits inside a closed box: the agent can never get there and must not freeze
     box = np.vstack((_wall(2.0, -0.8, 0.8), _wall(3.6, -0.8, 0.8), _hwall(-0.8, 2.0, 3.6), _hwall(0.8, 2.0, 3.6)))

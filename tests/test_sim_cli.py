@@ -72,3 +72,36 @@ def test_demo_writes_a_table_and_pngs(tmp_path, capsys, monkeypatch):
         assert f"\n{ctrl} " in text
         assert (tmp_path / f"doorway_{ctrl}.png").is_file()
     assert (tmp_path / "doorway_overlay.png").is_file()
+
+
+def test_user_errors_print_one_line_and_exit_2(tmp_path, capsys):
+    import pytest
+
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "--seed", "-5"])
+    assert exc.value.code == 2
+    assert "--seed must be >= 0" in capsys.readouterr().err
+    assert main(["run", "--physics-hz", "0"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "physics_hz" in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+    assert main(["run", "--control-hz", "0"]) == 2
+    assert "control_hz" in capsys.readouterr().err
+    assert main(["run", "--scenario", str(tmp_path / "missing.json")]) == 2
+    assert capsys.readouterr().err.startswith("error: ")
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    assert main(["run", "--scenario", str(bad)]) == 2
+    assert main(["run", "--delay", "-1"]) == 2
+    assert "delay_s" in capsys.readouterr().err
+
+
+def test_study_stubs_explain_a_missing_study_package(monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "bsc_qp.study", None)  # import of bsc_qp.study now raises ImportError
+    monkeypatch.setitem(sys.modules, "bsc_qp.study.cli", None)
+    parser = build_parser()
+    assert "study" in parser.format_help() and "report" in parser.format_help()
+    assert main(["study", "--anything"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: study needs the 'sim' extra") and len(err.strip().splitlines()) == 1
+    assert main(["report"]) == 2

@@ -93,3 +93,22 @@ def test_yaw_bias_adds_to_the_operator_yaw_rate():
     assert YawRateBias(0.3).apply(Twist(0.5, 0.1)) == Twist(0.5, pytest.approx(0.4))
     cmd = Twist(0.5, 0.1)
     assert YawRateBias(0.0).apply(cmd) is cmd
+
+
+def test_latency_channel_rejects_bad_values_with_configuration_error():
+    import math
+
+    import pytest
+
+    from bsc_qp.exceptions import ConfigurationError
+    from bsc_qp.sim.disturbances import LatencyChannel, OdometryDrift, YawRateBias
+    from bsc_qp.types import Pose2D
+
+    for kwargs in ({"delay_s": -1.0}, {"delay_s": math.nan}, {"jitter_s": math.inf},
+                   {"delay_range_s": (0.5, math.nan)}, {"delay_range_s": (1.0, 0.5)}):
+        with pytest.raises(ConfigurationError):
+            LatencyChannel(**kwargs)
+    with pytest.raises(ConfigurationError, match="drift_rad_per_s"):
+        OdometryDrift(math.nan, Pose2D(0.0, 0.0, 0.0))
+    with pytest.raises(ConfigurationError, match="yaw_bias_rad_per_s"):
+        YawRateBias(math.inf)

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from bsc_qp.exceptions import ConfigurationError
 from bsc_qp.sim.disturbances import OdometryDrift
 from bsc_qp.sim.scenarios import build_layout, load_scenario
 from bsc_qp.sim.sensors import LaserScanner, Odometry, ScannerConfig
@@ -65,8 +66,10 @@ def test_noise_is_seeded():
 
 def test_bad_backend():
     world, _ = _world("doorway")
-    with pytest.raises(ValueError, match="backend"):
+    with pytest.raises(ConfigurationError, match="backend"):
         LaserScanner(world, ScannerConfig(backend="raytracer"))
+    with pytest.raises(ConfigurationError, match="max_range_m"):
+        LaserScanner(world, ScannerConfig(max_range_m=float("nan")))
 
 
 def test_odometry_reads_through_the_drift():

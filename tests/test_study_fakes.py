@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import time
 import types
 
 import numpy as np
@@ -82,4 +84,34 @@ class InterruptInProcess:
         if _PROCESS_CALLS["n"] >= self.k:
             raise KeyboardInterrupt("simulated Ctrl-C in a worker")
         _PROCESS_CALLS["n"] += 1
+        return fake_episode(*args, **kwargs)
+
+
+class ExitForSeed:
+    """Episode function whose worker process dies (``os._exit(1)``) for one chosen seed and controller.
+
+    Picklable (module-level class), for ``jobs > 1``; the other runs sleep a little so that
+    several are in flight when the worker dies.
+    """
+
+    def __init__(self, bad_seed: int, bad_controller: str = "qp", sleep_s: float = 0.05) -> None:
+        self.bad_seed = bad_seed
+        self.bad_controller = bad_controller
+        self.sleep_s = sleep_s
+
+    def __call__(self, scenario, controller, **kwargs):
+        if kwargs.get("seed") == self.bad_seed and controller == self.bad_controller:
+            os._exit(1)
+        time.sleep(self.sleep_s)
+        return fake_episode(scenario, controller, **kwargs)
+
+
+class Slow:
+    """``fake_episode`` that takes ``sleep_s`` of wall time (for the SIGTERM test)."""
+
+    def __init__(self, sleep_s: float) -> None:
+        self.sleep_s = sleep_s
+
+    def __call__(self, *args, **kwargs):
+        time.sleep(self.sleep_s)
         return fake_episode(*args, **kwargs)

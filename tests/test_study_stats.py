@@ -118,10 +118,32 @@ def test_paper_hypotheses_and_controller_comparisons_on_rows():
     none = next(x for x in hyps if x["condition"] == "delay_0.5")
     assert none["n"] == 0 and none["agrees"] is None
     comps = controller_comparisons(rows, "validation", others=["linear"])
-    dev = next(c for c in comps if c["metric"] == "operator_deviation")
-    assert dev["n"] == 12 and dev["median_diff"] == pytest.approx(0.1) and dev["rank_biserial"] == pytest.approx(1.0)
+    dev = [c for c in comps if c["metric"] == "operator_deviation"]
+    assert [c["scope"] for c in dev] == ["pooled", "bsc", "delay_2.0"]
+    # 6 operators, every difference +0.1: one pair per operator in every test, so the exact
+    # two-sided p is 2 / 2**6 -- not 2 / 2**12 as pooling operator x condition units would claim.
+    for c in dev:
+        assert c["n"] == 6 and c["p_value"] == pytest.approx(2 / 64)
+        assert c["median_diff"] == pytest.approx(0.1) and c["rank_biserial"] == pytest.approx(1.0)
     col = next(c for c in comps if c["metric"] == "collisions")
     assert col["p_value"] == 1.0
+
+
+def test_pooled_controller_test_uses_per_operator_means():
+    rows = _rows(n_ops=3)
+    for r in rows:
+        if r["controller"] == "linear" and r["condition"] == "delay_2.0":
+            r["time_s"] += 1.0 + r["operator"]  # diffs 1, 2, 3 in delay_2.0, 0 in bsc
+        if r["controller"] == "linear" and r["condition"] == "bsc" and r["operator"] == 2:
+            r["error"], r["time_s"] = "RuntimeError: boom", math.nan  # left out of operator 2's mean
+    comps = controller_comparisons(rows, "validation", others=["linear"], metrics=["time_s"])
+    pooled = comps[0]
+    assert pooled["scope"] == "pooled" and pooled["n"] == 3
+    # Operator means of the differences: (0 + 1) / 2, (0 + 2) / 2, 3 / 1 (bsc run raised).
+    assert pooled["median_diff"] == pytest.approx(1.0)
+    per = {c["scope"]: c for c in comps[1:]}
+    assert per["bsc"]["n"] == 2 and per["bsc"]["note"] == "no difference"
+    assert per["delay_2.0"]["n"] == 3 and per["delay_2.0"]["median_diff"] == pytest.approx(2.0)
 
 
 def test_seeds_pair_controllers_and_order_is_a_permutation():

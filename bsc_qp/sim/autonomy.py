@@ -44,9 +44,19 @@ odometry frame and re-planned every ``replan_period_s`` or as soon as it is
 reached or hidden.
 
 **Anti-stuck.** When progress along the route stalls for ``stuck_time_s``,
-the agent runs a recovery of at most ``recovery_time_s``: it heads for an
-escape point in the freest direction of its scan (rotating in place first,
-backing up slowly if that is the only admissible motion). The spot where it
+or the agent's own commanded speed has stayed below ``idle_speed_fraction *
+max_linear`` that long away from the goal, the agent runs a recovery of at
+most ``recovery_time_s``: it heads for an escape point in the freest direction
+of its scan. The recovery is decisive rather than a re-weighted DWA step: it
+turns in place at ``recovery_turn_fraction * max_angular`` until the escape
+point is within ``recovery_heading_tol_rad``, then drives at
+``recovery_speed_fraction * max_linear`` (only turning while that arc is
+blocked, backing up slowly when already inside the margin), ramped from its
+**own** previous command rather than from the executed one. Under blended
+control the executed command is the blend with the operator's; a window
+centred on it let an operator pulling the other way (e.g. a delayed operator
+flipping his yaw rate by the doorway's bucket) pin the agent's proposals near
+zero, so both cancelled out for a minute or more. The spot where it
 got stuck is remembered (odometry frame, until :meth:`DWAAgent.reset`) as a
 virtual obstacle of radius ``stuck_spot_radius_m`` for the line-of-sight
 tests and the local planner, so it does not drive back into the same dead end.
@@ -118,6 +128,15 @@ class DWAConfig:
             when the escape point is within ``waypoint_reached_m``.
         recovery_backup_m_per_s: Largest reverse speed allowed in a recovery
             or when already inside the margin [m/s].
+        recovery_turn_fraction: Yaw rate of a recovery's turn toward the escape
+            point, as a fraction of ``max_angular`` (0.5: 1.57 rad/s on the TurtleBot 2).
+        recovery_speed_fraction: Speed of a recovery's drive to the escape point,
+            as a fraction of ``max_linear`` (0.4: 0.28 m/s on the TurtleBot 2).
+        recovery_heading_tol_rad: A recovery turns in place until the escape
+            point is within this bearing, then drives [rad].
+        idle_speed_fraction: The agent's own commanded speed below this fraction of
+            ``max_linear`` counts as idle; idling for ``stuck_time_s`` away from the
+            goal also starts a recovery.
         escape_distance_m: Distance of the escape point placed in the freest
             scan direction [m].
         free_space_bins: Number of angular bins of the freest-direction search.
@@ -153,6 +172,10 @@ class DWAConfig:
     stuck_progress_m: float = 0.15
     recovery_time_s: float = 4.0
     recovery_backup_m_per_s: float = 0.15
+    recovery_turn_fraction: float = 0.5
+    recovery_speed_fraction: float = 0.4
+    recovery_heading_tol_rad: float = 0.35
+    idle_speed_fraction: float = 0.05
     escape_distance_m: float = 1.5
     free_space_bins: int = 24
     stuck_spot_radius_m: float = 0.5
@@ -176,8 +199,12 @@ class DWAConfig:
             "recovery_time_s",
             "escape_distance_m",
             "stuck_spot_radius_m",
+            "recovery_turn_fraction",
+            "recovery_speed_fraction",
+            "recovery_heading_tol_rad",
         )
         non_negative = (
+            "idle_speed_fraction",
             "margin_m",
             "sight_margin_m",
             "stuck_progress_m",
@@ -201,6 +228,9 @@ class DWAConfig:
         if self.clearance_method not in ("auto", "grid", "points"):
             choices = "choose one of ['auto', 'grid', 'points']"
             raise ConfigurationError("clearance_method", self.clearance_method, choices)
+        for name in ("recovery_turn_fraction", "recovery_speed_fraction"):
+            if getattr(self, name) > 1.0:
+                raise ConfigurationError(name, getattr(self, name), "must be <= 1")
         if self.planner_window_m < 4.0 * self.planner_resolution_m:
             raise ConfigurationError("planner_window_m", self.planner_window_m, "must span >= 4 planner cells")
 
@@ -256,6 +286,8 @@ class DWAAgent:
         self._ref_progress_m = math.inf
         self._ref_xy = (math.inf, math.inf)
         self._stall_s = 0.0
+        self._idle_s = 0.0
+        self._last_cmd = (0.0, 0.0)  # the agent's own previous command (v, w)
         self._recovery_left_s = 0.0
         self._escape_in_odom: tuple[float, float] | None = None
         self._stuck_spots: list[tuple[float, float]] = []
@@ -284,9 +316,27 @@ class DWAAgent:
 
         Returns:
             A finite Twist (``vy = 0``) within the robot's speed, wheel-speed
-            and acceleration limits relative to ``current``. Non-finite
-            ``pose`` or ``goal`` give a braking command.
+            and acceleration limits relative to ``current`` - during a recovery,
+            relative to the agent's own previous command instead, so that a
+            blend with an operator who pulls the other way cannot hold the
+            recovery's turn and drive near zero (the robot's controller applies
+            its own acceleration limits). Non-finite ``pose`` or ``goal`` give a
+            braking command.
         """
+        out = self._plan(pose, goal, obstacles_in_robot, current, route)
+        self._last_cmd = (out.v, out.w)
+        vmin = self.config.idle_speed_fraction * float(self.robot.max_linear)
+        self._idle_s = self._idle_s + self.config.dt if abs(out.v) < vmin else 0.0
+        return out
+
+    def _plan(
+        self,
+        pose: Pose2D,
+        goal: tuple[float, float],
+        obstacles_in_robot: np.ndarray,
+        current: Twist,
+        route: Sequence[tuple[float, float]] | None,
+    ) -> Twist:
         c = self.config
         robot = self.robot
         v_prev = current.v if math.isfinite(current.v) else 0.0
@@ -305,6 +355,7 @@ class DWAAgent:
         goal_dist_m = math.hypot(gx - pose.x, gy - pose.y)
         if goal_dist_m < c.goal_tolerance_m:
             self._stall_s = 0.0
+            self._idle_s = 0.0
             self._ref_progress_m = remaining_m
             self.in_recovery = False
             return self._saturate(0.0, 0.0, v_prev, w_prev)
@@ -314,7 +365,7 @@ class DWAAgent:
         nav = None
         if self.in_recovery and self._escape_in_odom is not None:
             self._nav = None
-            target = self._local(pose, self._escape_in_odom)
+            return self._recovery_command(pose, pts)
         else:
             target = self._local(pose, (tx, ty))
             final_target = tx == gx and ty == gy
@@ -723,7 +774,8 @@ class DWAAgent:
             self._nav is not None
             and math.hypot(pose.x - self._ref_xy[0], pose.y - self._ref_xy[1]) > 2.0 * c.stuck_progress_m
         )
-        if (
+        idle = self._idle_s >= c.stuck_time_s  # commanded ~zero speed for stuck_time_s, not at the goal
+        if not idle and (
             not math.isfinite(self._ref_progress_m)
             or remaining_m < self._ref_progress_m - c.stuck_progress_m
             or detour_moving
@@ -733,7 +785,7 @@ class DWAAgent:
             self._stall_s = 0.0
             return
         self._stall_s += c.dt
-        if self._stall_s >= c.stuck_time_s:
+        if self._stall_s >= c.stuck_time_s or idle:
             world_a = pose.theta + self._free_direction(pts, prefer_rad=carrot_rad)
             self._escape_in_odom = (
                 pose.x + c.escape_distance_m * math.cos(world_a),
@@ -743,9 +795,63 @@ class DWAAgent:
             self.recoveries += 1
             self._recovery_left_s = c.recovery_time_s
             self._stall_s = 0.0
+            self._idle_s = 0.0
             self._nav = None
             self._stuck_spots.append((pose.x, pose.y))
             del self._stuck_spots[: -c.max_stuck_spots]
+
+    def _recovery_command(self, pose: Pose2D, pts: np.ndarray) -> Twist:
+        """A decisive recovery step: turn toward the escape point, then drive to it.
+
+        Turns in place at ``recovery_turn_fraction * max_angular`` (slowing so it
+        stops on the bearing at the angular-acceleration limit) until the escape
+        point is within ``recovery_heading_tol_rad``, then drives at
+        ``recovery_speed_fraction * max_linear`` steering toward it. The step is
+        ramped from the agent's own previous command, and its arc (held for
+        ``horizon_s``) must clear ``radius + margin_m``; otherwise it only turns
+        (a round footprint turning in place cannot hit anything), or backs away
+        when already inside the margin.
+        """
+        c = self.config
+        robot = self.robot
+        v_prev, w_prev = self._last_cmd
+        esc = self._local(pose, self._escape_in_odom)  # type: ignore[arg-type]
+        err = math.atan2(esc[1], esc[0])
+        if len(pts):
+            # close to an obstacle: leave it by a heading that opens the distance (nearest point abeam or
+            # behind), not along its tangent, where a controller's obstacle constraint holds the speed near zero
+            r = np.hypot(pts[:, 0], pts[:, 1])
+            k = int(np.argmin(r))
+            if r[k] < self._safe_m + c.clearance_cap_m:
+                b_near = math.atan2(pts[k, 1], pts[k, 0])
+                rel = wrap_angle(err - b_near)
+                away = 0.5 * math.pi + 0.2
+                if abs(rel) < away:
+                    err = wrap_angle(b_near + math.copysign(away, rel if rel != 0.0 else 1.0))
+        w_turn = c.recovery_turn_fraction * float(robot.max_angular)
+        turn_left_rad = max(abs(err) - 0.25 * c.recovery_heading_tol_rad, 0.0)
+        w_stop = math.sqrt(2.0 * float(robot.max_angular_accel) * turn_left_rad)  # can still stop on the bearing
+        w_spin = math.copysign(min(w_turn, max(w_stop, 0.2 * w_turn)), err)
+        if abs(err) > c.recovery_heading_tol_rad:
+            v, w = 0.0, w_spin
+        else:
+            v = c.recovery_speed_fraction * float(robot.max_linear)
+            w = max(-w_turn, min(w_turn, 2.0 * err))
+        out = self._saturate(v, w, v_prev, w_prev)
+        if out.v != 0.0 and len(pts):
+            tt = self._t
+            wv = out.w if abs(out.w) > 1e-9 else 1e-9
+            wt = wv * tt
+            X = (out.v / wv) * np.sin(wt)
+            sh = np.sin(0.5 * wt)
+            Y = 2.0 * (out.v / wv) * sh * sh
+            if not self._clearance(X[None, :], Y[None, :], pts)[0] > self._safe_m:
+                r = np.hypot(pts[:, 0], pts[:, 1])
+                if float(np.min(r)) < self._safe_m:
+                    return self._no_admissible(pts, v_prev, w_prev)
+                out = self._saturate(0.0, w_spin, v_prev, w_prev)  # blocked ahead: only turn
+        self._last_w = out.w
+        return out
 
     def _no_admissible(self, pts: np.ndarray, v_prev: float, w_prev: float) -> Twist:
         """Every arc collides: brake and turn toward free space; already inside the margin: back away."""

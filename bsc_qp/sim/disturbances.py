@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from ..exceptions import ConfigurationError
 from ..types import Pose2D, Twist
 
 __all__ = ["LatencyChannel", "VisualDelay", "OdometryDrift", "YawRateBias"]
@@ -52,10 +53,16 @@ class LatencyChannel:
         jitter_s: float = 0.0,
         rng: np.random.Generator | None = None,
     ) -> None:
-        if delay_s < 0 or jitter_s < 0:
-            raise ValueError(f"delay_s={delay_s}, jitter_s={jitter_s}: latencies must be >= 0")
-        if delay_range_s is not None and not (0.0 <= delay_range_s[0] <= delay_range_s[1]):
-            raise ValueError(f"delay_range_s={delay_range_s}: expected 0 <= min <= max")
+        for name, value in (("delay_s", delay_s), ("jitter_s", jitter_s)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
+                raise ConfigurationError(name, value, "must be a finite latency >= 0 [s]")
+        if delay_range_s is not None:
+            ok = len(delay_range_s) == 2 and all(
+                isinstance(x, (int, float)) and math.isfinite(x) for x in delay_range_s
+            )
+            if not (ok and 0.0 <= delay_range_s[0] <= delay_range_s[1]):
+                need = "expected finite (min, max), 0 <= min <= max [s]"
+                raise ConfigurationError("delay_range_s", delay_range_s, need)
         self.delay_s = float(delay_s)
         self.delay_range_s = delay_range_s
         self.jitter_s = float(jitter_s)
@@ -160,6 +167,8 @@ class OdometryDrift:
     """
 
     def __init__(self, drift_rad_per_s: float, start: Pose2D) -> None:
+        if not (isinstance(drift_rad_per_s, (int, float)) and math.isfinite(drift_rad_per_s)):
+            raise ConfigurationError("drift_rad_per_s", drift_rad_per_s, "must be a finite number [rad/s]")
         self.drift_rad_per_s = float(drift_rad_per_s)
         self.start = start
 
@@ -185,6 +194,8 @@ class YawRateBias:
     """
 
     def __init__(self, yaw_bias_rad_per_s: float) -> None:
+        if not (isinstance(yaw_bias_rad_per_s, (int, float)) and math.isfinite(yaw_bias_rad_per_s)):
+            raise ConfigurationError("yaw_bias_rad_per_s", yaw_bias_rad_per_s, "must be a finite number [rad/s]")
         self.yaw_bias_rad_per_s = float(yaw_bias_rad_per_s)
 
     def apply(self, command: Twist) -> Twist:

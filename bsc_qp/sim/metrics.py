@@ -18,7 +18,18 @@ Metric names (exactly the keys of ``EpisodeRecord.metrics``):
                            command minus the operator command the controller received
                            (dimensionless; each axis normalised by the robot's limit)
 ``fallback_count``         ticks on which the controller used its braking fallback (int)
+``stalled_s``              longest stretch of the episode [s] made of 3 s windows
+                           (``STALL_WINDOW_S``) in each of which the true position stayed
+                           within 0.1 m (``STALL_DISTANCE_M``) of where the window began;
+                           0 when no such window (overlapping stalled windows merge into
+                           one stretch, which spans from the first window's start to the last
+                           window's end). Flags deadlocks (robot parked, e.g. agent and
+                           operator cancelling out) that ``success`` alone hides.
 ========================== ===========================================================
+
+The stall thresholds are a modelling choice of this simulator (not from the paper):
+0.1 m is about half the TurtleBot 2's footprint radius and 3 s equals the DWA agent's
+``stuck_time_s``.
 """
 
 from __future__ import annotations
@@ -28,7 +39,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["METRIC_NAMES", "compute_metrics"]
+__all__ = ["METRIC_NAMES", "STALL_DISTANCE_M", "STALL_WINDOW_S", "compute_metrics", "longest_stall_s"]
+
+#: Window of the stall metric [s] (modelling choice, = DWA ``stuck_time_s``).
+STALL_WINDOW_S = 3.0
+#: Largest excursion within a window that still counts as stalled [m] (modelling choice).
+STALL_DISTANCE_M = 0.1
 
 METRIC_NAMES = (
     "success",
@@ -41,7 +57,56 @@ METRIC_NAMES = (
     "alpha_total_variation",
     "operator_deviation",
     "fallback_count",
+    "stalled_s",
 )
+
+
+def longest_stall_s(
+    t: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    window_s: float = STALL_WINDOW_S,
+    distance_m: float = STALL_DISTANCE_M,
+) -> float:
+    """Longest stalled stretch [s] of a sampled path (see ``stalled_s`` in the module docstring).
+
+    Args:
+        t: Sample times [s], uniformly spaced.
+        x: True x positions [m].
+        y: True y positions [m].
+        window_s: Window length [s].
+        distance_m: A window is stalled when every sample stays within this distance of its first one [m].
+
+    Returns:
+        The longest stretch [s]; 0.0 when no window is stalled or the path is shorter than one window.
+    """
+    t = np.asarray(t, dtype=float)
+    n = len(t)
+    if n < 2:
+        return 0.0
+    dt = float(t[1] - t[0])
+    if not dt > 0.0:
+        return 0.0
+    w = int(round(window_s / dt))
+    if w < 1 or n < w + 1:
+        return 0.0
+    xs = np.lib.stride_tricks.sliding_window_view(np.asarray(x, dtype=float), w + 1)
+    ys = np.lib.stride_tricks.sliding_window_view(np.asarray(y, dtype=float), w + 1)
+    d2 = (xs - xs[:, :1]) ** 2 + (ys - ys[:, :1]) ** 2
+    stalled = np.max(d2, axis=1) < distance_m * distance_m  # (n - w,) window starts
+    if not stalled.any():
+        return 0.0
+    best = 0
+    run_start = -1
+    for k, s in enumerate(stalled.tolist()):
+        if s and run_start < 0:
+            run_start = k
+        if not s and run_start >= 0:
+            best = max(best, k - 1 - run_start)
+            run_start = -1
+    if run_start >= 0:
+        best = max(best, len(stalled) - 1 - run_start)
+    return float((best + w) * dt)
 
 
 def compute_metrics(
@@ -57,7 +122,7 @@ def compute_metrics(
     """Metrics of one episode (see the module docstring for the definitions).
 
     Args:
-        series: Per-tick series with at least ``x, y, alpha, fallback, cmd_v, cmd_w,
+        series: Per-tick series with at least ``t, x, y, alpha, fallback, cmd_v, cmd_w,
             op_v, op_w, clearance_m`` (``op_*`` NaN where no operator command was received).
         collision_events: Dicts with a ``robot_at_fault`` key.
         success: Finish rule met in time.
@@ -92,4 +157,5 @@ def compute_metrics(
         "alpha_total_variation": float(np.sum(np.abs(np.diff(alpha_ok)))) if len(alpha_ok) > 1 else 0.0,
         "operator_deviation": float(np.mean(dev)) if len(dev) else 0.0,
         "fallback_count": int(np.count_nonzero(np.asarray(series["fallback"], dtype=bool))),
+        "stalled_s": longest_stall_s(series["t"], x, y) if "t" in series else 0.0,
     }

@@ -88,8 +88,12 @@ class OperatorParams:
 
     Attributes:
         reaction_time_s: Delay from percept to command [s]. Young adults'
-            simple visual reaction time is about 0.2-0.25 s; steering a
-            vehicle adds decision time, so 0.3 s by default.
+            simple visual reaction time is about 0.2 s (mean ~0.19 s for
+            college-age adults in R. J. Kosinski, "A literature review on
+            reaction time", Clemson University, 2008/2013; A. T. Welford,
+            "Reaction Times", Academic Press, 1980); steering a vehicle adds
+            decision time, so 0.3 s by default - an illustrative modelling
+            choice, not a measured value of the paper's volunteers.
         steering_noise_rad_per_s: Standard deviation of the yaw-rate noise
             added to the intended command [rad/s].
         noise_correlation_s: Correlation time of that noise [s] (a human's

@@ -22,8 +22,9 @@ operator would have done); ``manual`` runs no agent (``ag_*`` are NaN) and
 brakes while no operator command has arrived yet (the first ``delay_s``).
 
 Success: the scenario's finish rule (goal radius or marker line, true pose)
-is met before ``time_limit_s``. Same seed -> bit-identical record, except the
-``solve_time_s`` series (wall-clock time).
+is met before ``time_limit_s``. Same seed -> bit-identical record (series,
+metrics, active-constraint labels, statuses, events); wall-clock timings (solver
+time per tick, episode wall time) are kept apart in ``EpisodeRecord.timing``.
 
 Random streams (all from ``numpy.random.SeedSequence(seed)``): layout, scanner
 noise, operator, input latency, visual latency - independent, so every
@@ -35,6 +36,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -57,6 +60,7 @@ __all__ = [
     "EpisodeRecord",
     "CONTROLLERS",
     "SERIES_NAMES",
+    "TIMING_NAMES",
     "make_controller",
     "run_episode",
 ]
@@ -64,8 +68,10 @@ __all__ = [
 CONTROLLERS = ("qp", "linear", "linear-angular", "manual", "autonomy")
 SERIES_NAMES = (
     "t", "x", "y", "theta", "odom_x", "odom_y", "odom_theta", "op_v", "op_w", "op_sent_v", "op_sent_w",
-    "ag_v", "ag_w", "cmd_v", "cmd_w", "alpha", "fallback", "solve_time_s", "clearance_m",
+    "ag_v", "ag_w", "cmd_v", "cmd_w", "alpha", "fallback", "n_active", "obstacle_active", "clearance_m",
 )
+#: Wall-clock series kept in ``EpisodeRecord.timing`` (not deterministic, so not in ``series``).
+TIMING_NAMES = ("solve_time_s",)
 _NAN = float("nan")
 
 
@@ -132,10 +138,18 @@ class EpisodeRecord:
         metrics: See :mod:`bsc_qp.sim.metrics` (keys exactly ``METRIC_NAMES``).
         series: Per-control-tick arrays (keys :data:`SERIES_NAMES`); poses true/map
             unless ``odom_*``; ``op_*`` is the operator command the controller received
-            (NaN before the first arrives), ``op_sent_*`` the one the operator issued.
+            (NaN before the first arrives), ``op_sent_*`` the one the operator issued;
+            ``n_active`` the number of active constraints of the controller's tick (float),
+            ``obstacle_active`` 1.0 when one of them is an obstacle row (label ``obstacle_*``).
         geometry: Static geometry for plotting (JSON-able).
         people_paths: One (T, 2) array per person [m].
         collision_events: Dicts with ``t, x, y, impulse, robot_at_fault, other, approach_speed_m_s``.
+        active: Per tick, the labels of the controller's active constraints (empty
+            unless ``record_series``).
+        status: Per tick, the controller's status string (empty unless ``record_series``).
+        timing: Wall-clock measurements, not reproducible: ``solve_time_s`` (per-tick
+            solver time [s], an array; only with ``record_series``) and ``wall_s``
+            (episode wall time [s]).
     """
 
     scenario: str
@@ -148,6 +162,9 @@ class EpisodeRecord:
     geometry: dict = field(default_factory=dict)
     people_paths: list[np.ndarray] = field(default_factory=list)
     collision_events: list[dict] = field(default_factory=list)
+    active: list[list[str]] = field(default_factory=list)
+    status: list[str] = field(default_factory=list)
+    timing: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dict (NaN/inf become None)."""
@@ -162,11 +179,26 @@ class EpisodeRecord:
             "geometry": self.geometry,
             "people_paths": [np.asarray(p, dtype=float).tolist() for p in self.people_paths],
             "collision_events": [dict(e) for e in self.collision_events],
+            "active": [list(a) for a in self.active],
+            "status": list(self.status),
+            "timing": {k: _json_timing(v) for k, v in self.timing.items()},
         }
 
     def to_json(self, path: str | Path) -> None:
-        """Write :meth:`to_dict` as JSON."""
-        Path(path).write_text(json.dumps(self.to_dict(), indent=1))
+        """Write :meth:`to_dict` as JSON, atomically (temporary file in the same folder, then ``os.replace``)."""
+        path = Path(path)
+        text = json.dumps(self.to_dict(), indent=1)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        try:
+            with os.fdopen(fd, "w") as fh:
+                fh.write(text)
+            os.replace(tmp, path)
+        except BaseException:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+            raise
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> EpisodeRecord:
@@ -186,12 +218,22 @@ class EpisodeRecord:
             geometry=d.get("geometry", {}),
             people_paths=[np.asarray(p, dtype=float).reshape(-1, 2) for p in d.get("people_paths", [])],
             collision_events=list(d.get("collision_events", [])),
+            active=[[str(x) for x in a] for a in d.get("active", [])],
+            status=[str(x) for x in d.get("status", [])],
+            timing={k: np.array([_NAN if x is None else x for x in v], dtype=float) if isinstance(v, list) else v
+                    for k, v in d.get("timing", {}).items()},
         )
 
     @classmethod
     def from_json(cls, path: str | Path) -> EpisodeRecord:
         """Read a record written by :meth:`to_json`."""
         return cls.from_dict(json.loads(Path(path).read_text()))
+
+
+def _json_timing(v: Any) -> Any:
+    if isinstance(v, (np.ndarray, list, tuple)):
+        return [_json_num(x) for x in np.asarray(v, dtype=float).tolist()]
+    return _json_num(v)
 
 
 def _json_num(v: Any) -> Any:
@@ -319,8 +361,9 @@ def run_episode(
     """
     if controller not in CONTROLLERS:
         raise ConfigurationError("controller", controller, f"choose one of {list(CONTROLLERS)}")
-    if not (control_hz > 0 and physics_hz > 0):
-        raise ConfigurationError("control_hz", control_hz, "rates must be > 0")
+    for rate_name, rate in (("control_hz", control_hz), ("physics_hz", physics_hz)):
+        if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
+            raise ConfigurationError(rate_name, rate, "must be a finite rate > 0 [Hz]")
     substeps = physics_hz / control_hz
     if abs(substeps - round(substeps)) > 1e-9 or round(substeps) < 1:
         raise ConfigurationError("physics_hz", physics_hz, f"must be an integer multiple of control_hz={control_hz}")
@@ -355,6 +398,10 @@ def run_episode(
     line = None if finish.line is None else (np.asarray(finish.line[0]), np.asarray(finish.line[1]))
 
     rows: dict[str, list[float]] = {k: [] for k in SERIES_NAMES}
+    solve_times: list[float] = []
+    active_rows: list[list[str]] = []
+    status_rows: list[str] = []
+    wall_t0 = time.perf_counter()
     people_rows: list[list[tuple[float, float]]] = [[] for _ in world.people]
     prof = {k: 0.0 for k in ("physics", "scanner", "dwa", "operator", "controller", "other")}
     clock = time.perf_counter
@@ -418,9 +465,14 @@ def run_episode(
         rows["cmd_w"].append(cmd.w)
         rows["alpha"].append(float(res.alpha))
         rows["fallback"].append(1.0 if res.fallback else 0.0)
-        rows["solve_time_s"].append(float(res.solve_time_s))
+        active = tuple(res.active)
+        rows["n_active"].append(float(len(active)))
+        rows["obstacle_active"].append(1.0 if any(str(a).startswith("obstacle_") for a in active) else 0.0)
+        solve_times.append(float(res.solve_time_s))
         rows["clearance_m"].append(clear_tick)
         if record_series:
+            active_rows.append([str(a) for a in active])
+            status_rows.append(str(res.status))
             for i, pb in enumerate(world.people_bodies):
                 people_rows[i].append((pb.position.x, pb.position.y))
         # finish rule on the true pose after this tick's physics
@@ -449,6 +501,9 @@ def run_episode(
         series, events, success=success, time_s=end_t, max_linear=robot.max_linear,
         max_angular=robot.max_angular, min_clearance_m=min_clear,
     )
+    timing: dict[str, Any] = {"wall_s": time.perf_counter() - wall_t0}
+    if record_series:
+        timing["solve_time_s"] = np.asarray(solve_times, dtype=float)
     if profile is not None:
         for key, val in prof.items():
             profile[key] = profile.get(key, 0.0) + val
@@ -467,4 +522,7 @@ def run_episode(
         geometry=layout.geometry_dict(),
         people_paths=[np.asarray(r, dtype=float).reshape(-1, 2) for r in people_rows] if record_series else [],
         collision_events=events,
+        active=active_rows,
+        status=status_rows,
+        timing=timing,
     )

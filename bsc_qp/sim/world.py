@@ -78,8 +78,18 @@ class World:
         layout: The placed scenario (walls, obstacles, people).
         robot: Robot model (radius and acceleration limits).
         start: Robot start pose (map frame).
-        robot_mass_kg: Robot body mass [kg] (only matters for contact impulses).
-        fault_speed_m_s: Approach speed above which a contact is the robot's fault [m/s].
+        robot_mass_kg: Robot body mass [kg] (only matters for contact impulses,
+            not for which contacts count or who is at fault). The 20 kg default
+            is an illustrative modelling choice, not from the paper: between a
+            TurtleBot 2 (Kobuki base 2.35 kg per the Kobuki datasheet; about
+            6.3 kg with its standard sensors and plates) carrying a payload and a
+            Clearpath Jackal (17 kg per the Jackal datasheet) with sensors.
+        fault_speed_m_s: Approach speed above which a contact is the robot's fault
+            [m/s]. The 0.05 m/s default is an illustrative modelling choice (not
+            from the paper or a standard): a robot that is (nearly) stopped, or
+            backing away, when something touches it is not at fault; 0.05 m/s is
+            what the TurtleBot 2's 1 m/s^2 acceleration limit reaches in one
+            50 ms control period, i.e. the slowest deliberate approach.
         rearm_s: Separation time after which a new contact with the same body counts again [s].
     """
 

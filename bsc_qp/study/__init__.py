@@ -23,7 +23,7 @@ from .design import (
     plan_validation,
 )
 from .report import build_summary, write_report
-from .runner import STUDIES, execute_runs, run_one, run_study
+from .runner import STUDIES, StudyTerminated, execute_runs, run_one, run_study
 from .stats import PAPER_HYPOTHESES, PairedResult, controller_comparisons, paired_test, paper_hypotheses, rank_biserial
 from .store import COLUMNS, METRIC_KEYS, read_rows
 
@@ -36,6 +36,7 @@ __all__ = [
     "PairedResult",
     "RunSpec",
     "STUDIES",
+    "StudyTerminated",
     "VALIDATION_CONDITIONS",
     "build_summary",
     "controller_comparisons",

@@ -18,7 +18,7 @@ __all__ = ["register", "main"]
 
 def _cmd_study(args: argparse.Namespace) -> int:
     from .design import parse_controllers
-    from .runner import run_study
+    from .runner import StudyTerminated, run_study
 
     try:
         controllers = parse_controllers(args.controllers)
@@ -46,6 +46,9 @@ def _cmd_study(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except StudyTerminated as exc:
+        print(f"terminated: finished runs are kept in {out}/runs.csv; rerun the command to resume", file=sys.stderr)
+        return int(exc.code)
     print(
         f"{args.study}: {counts['done']} runs done ({counts['errors']} raised), {counts['skipped']} already in "
         f"{out}/runs.csv; report: {out}/report.md"
@@ -58,7 +61,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
     try:
         summary = write_report(args.dir, figures=not args.no_figures)
-    except FileNotFoundError as exc:
+    except (OSError, ValueError) as exc:  # missing folder / runs.csv, a CSV with another header
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"{summary['n_runs']} runs -> {args.dir}/report.md, {args.dir}/summary.json")

@@ -14,7 +14,7 @@ from typing import Any
 
 from .store import load_path
 
-__all__ = ["box_plot", "trajectory_overlay", "draw_geometry_safe"]
+__all__ = ["OVERLAY_COLUMNS", "box_plot", "draw_geometry_safe", "overlay_panels", "trajectory_overlay"]
 
 _LABELS = {"time_s": "time [s]", "distance_m": "distance [m]"}
 
@@ -124,6 +124,38 @@ def draw_geometry_safe(ax: Any, geometry: Any) -> None:
         return
 
 
+def _landmarks(geometry: Any) -> list[tuple[float, float]]:
+    """Start, goal and route points of a geometry dict (they belong in the overlay's view)."""
+    pts: list[tuple[float, float]] = []
+    if not isinstance(geometry, Mapping):
+        return pts
+    try:
+        for key in ("start", "goal"):
+            if geometry.get(key):
+                pts.append((float(geometry[key][0]), float(geometry[key][1])))
+        pts += [(float(q[0]), float(q[1])) for q in geometry.get("route") or []]
+    except (TypeError, ValueError, IndexError):
+        return []
+    return [q for q in pts if math.isfinite(q[0]) and math.isfinite(q[1])]
+
+
+#: Panels per row of the trajectory overlay.
+OVERLAY_COLUMNS: int = 4
+
+
+def overlay_panels(
+    rows: Sequence[Mapping[str, Any]], study: str, scenario: str, controllers: Sequence[str], conditions: Sequence[str]
+) -> list[tuple[str, str]]:
+    """``(controller, condition)`` panels of a trajectory overlay: manual once, then each controller's conditions."""
+    rs = [r for r in rows if r["study"] == study and r["scenario"] == scenario]
+    conds = _ordered([r["condition"] for r in rs], conditions)
+    present = {(r["controller"], r["condition"]) for r in rs}
+    panels: list[tuple[str, str]] = [("manual", c) for c in conds if ("manual", c) in present]
+    for ctrl in controllers:
+        panels += [(ctrl, c) for c in conds if (ctrl, c) in present and ctrl != "manual"]
+    return panels
+
+
 def trajectory_overlay(
     rows: Sequence[Mapping[str, Any]],
     out_dir: str | os.PathLike[str],
@@ -132,49 +164,62 @@ def trajectory_overlay(
     path: str | os.PathLike[str],
     controllers: Sequence[str],
     conditions: Sequence[str],
+    columns: int = OVERLAY_COLUMNS,
 ) -> bool:
-    """Overlay all operators' true paths, one panel per (controller, condition).
+    """Overlay all operators' true paths, one panel per (controller, condition), in a grid.
 
-    Rows of panels are controllers, columns conditions; the manual column repeats the
-    manual runs. The geometry drawn is the first run's (in randomised scenarios each
-    run's obstacles differ; only the first is shown).
+    Panels (see :func:`overlay_panels`) are laid out ``columns`` to a row, all with the same
+    axis limits [m, map frame]. The geometry drawn is each panel's first run's (in randomised
+    scenarios each run's obstacles differ; only the first is shown).
 
     Returns:
-        True if a figure was written.
+        True if a figure was written; False (and no file) when none of the runs' path files
+        can be loaded (e.g. a folder holding only ``runs.csv``).
     """
-    plt = _plt()
     out = Path(out_dir)
     rs = [r for r in rows if r["study"] == study and r["scenario"] == scenario and r["path_file"]]
-    if not rs or not controllers:
+    paths: dict[str, dict[str, Any]] = {}
+    for r in rs:
+        if r["path_file"] not in paths:
+            p = load_path(out / r["path_file"])
+            if p is not None and p["x"].size:
+                paths[r["path_file"]] = p
+    rs = [r for r in rs if r["path_file"] in paths]
+    panels = overlay_panels(rs, study, scenario, controllers, conditions)
+    if not panels:
         return False
-    conds = _ordered([r["condition"] for r in rs], conditions)
-    fig, axes = plt.subplots(
-        len(controllers), len(conds), figsize=(2.6 * len(conds), 2.6 * len(controllers)), squeeze=False
-    )
-    cache: dict[str, dict[str, Any] | None] = {}
-    for i, ctrl in enumerate(controllers):
-        for j, cond in enumerate(conds):
-            ax = axes[i][j]
-            want = "manual" if cond == "manual" else ctrl
-            sel = [r for r in rs if r["condition"] == cond and r["controller"] == want]
-            drawn_geometry = False
-            for r in sel:
-                pf = r["path_file"]
-                if pf not in cache:
-                    cache[pf] = load_path(out / pf)
-                p = cache[pf]
-                if p is None:
-                    continue
-                if not drawn_geometry:
-                    draw_geometry_safe(ax, p["geometry"])
-                    drawn_geometry = True
-                ls = "-" if r["success"] else ":"
-                color = f"C{int(r['operator']) % 10}"  # same operator, same colour in every panel
-                ax.plot(p["x"], p["y"], ls, color=color, lw=0.9, alpha=0.8)
-            ax.set_aspect("equal", adjustable="datalim")
-            ax.set_title(f"{want} / {cond}", fontsize=8)
-            ax.tick_params(labelsize=6)
-    fig.suptitle(f"{study} - {scenario}: true paths, colour = operator (dotted = goal not reached)", fontsize=10)
+    plt = _plt()
+    xs = [v for p in paths.values() for v in (float(p["x"].min()), float(p["x"].max()))]
+    ys = [v for p in paths.values() for v in (float(p["y"].min()), float(p["y"].max()))]
+    for x, y in _landmarks(next(iter(paths.values()))["geometry"]):
+        xs.append(x)
+        ys.append(y)
+    margin_m = 0.1 * max(max(xs) - min(xs), max(ys) - min(ys), 1.0)
+    xlim = (min(xs) - margin_m, max(xs) + margin_m)
+    ylim = (min(ys) - margin_m, max(ys) + margin_m)
+    ncols = max(1, min(columns, len(panels)))
+    nrows = math.ceil(len(panels) / ncols)
+    panel_in = 3.4
+    aspect = (ylim[1] - ylim[0]) / (xlim[1] - xlim[0])
+    panel_h_in = min(max(panel_in * aspect, 1.6), 2.0 * panel_in) + 0.5  # + title
+    fig, axes = plt.subplots(nrows, ncols, figsize=(panel_in * ncols, panel_h_in * nrows + 0.6), squeeze=False)
+    for k, (ctrl, cond) in enumerate(panels):
+        ax = axes[k // ncols][k % ncols]
+        sel = [r for r in rs if r["condition"] == cond and r["controller"] == ctrl]
+        draw_geometry_safe(ax, paths[sel[0]["path_file"]]["geometry"])
+        for r in sel:
+            p = paths[r["path_file"]]
+            ls = "-" if r["success"] else ":"
+            color = f"C{int(r['operator']) % 10}"  # same operator, same colour in every panel
+            ax.plot(p["x"], p["y"], ls, color=color, lw=1.0, alpha=0.8)
+        ax.set_xlim(*xlim)
+        ax.set_ylim(*ylim)
+        ax.set_aspect("equal", adjustable="box")
+        ax.set_title(f"{ctrl} / {cond} (n={len(sel)})", fontsize=9)
+        ax.tick_params(labelsize=7)
+    for k in range(len(panels), nrows * ncols):
+        axes[k // ncols][k % ncols].set_axis_off()
+    fig.suptitle(f"{study} - {scenario}: true paths [m], colour = operator (dotted = goal not reached)", fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

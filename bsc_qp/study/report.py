@@ -16,7 +16,7 @@ from typing import Any
 
 from .design import BSC_CONTROLLERS, DYNAMIC_DRIFT_RAD_PER_S, VALIDATION_CONDITIONS
 from .plots import box_plot, trajectory_overlay
-from .stats import ALPHA_LEVEL, controller_comparisons, describe, paper_hypotheses
+from .stats import ALPHA_LEVEL, POOLED_SCOPE, controller_comparisons, describe, paper_hypotheses
 from .store import read_rows, write_bytes_atomic, write_json_atomic
 
 __all__ = ["build_summary", "render_markdown", "write_report"]
@@ -45,6 +45,13 @@ NOTES: dict[str, str] = {
         f"Two-sided Wilcoxon signed-rank tests (scipy.stats.wilcoxon, zero_method='wilcox'), level {ALPHA_LEVEL}; "
         "differences are condition - baseline (or other controller - qp). All-zero differences give p = 1 "
         "('no difference'). Effect size: matched-pairs rank-biserial correlation (Kerby 2014)."
+    ),
+    "controller_tests": (
+        "Controller comparisons pair operators, as the paper's design does: per condition, one pair per operator "
+        "(the two controllers' runs with the same seed); pooled, one pair per operator whose values are the "
+        "operator's means over the BSC conditions. An operator's runs are not independent, so operator x "
+        "condition units are never pooled into one test (that would overstate significance). No correction "
+        "for multiple comparisons is applied."
     ),
     "dynamic": (
         "Dynamic study: input and visual delay drawn per message from 0.5-1.5 s (paper Sec. V), odometry "
@@ -104,7 +111,10 @@ def build_summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         ``scenarios``, ``conditions``, ``controllers``, ``n_runs``, ``errors`` (list of
         ``{operator, condition, controller, seed, error}``), ``describe``,
         ``paper_hypotheses``, ``paper_agreement`` (per controller: decisions agreeing with the
-        paper / decisions tested) and ``controller_comparisons``.
+        paper / decisions tested) and ``controller_comparisons`` (per condition, and pooled over
+        per-operator means; ``scope`` tells which, see :func:`bsc_qp.study.stats.controller_comparisons`).
+        Rows are taken in a canonical order, so the summary does not depend on the CSV's
+        (completion) order; per-run wall times are not included.
     """
     rows = _sorted_rows(rows)
     studies = _ordered_unique([r["study"] for r in rows], _STUDY_ORDER)
@@ -159,12 +169,13 @@ def _table(header: Sequence[str], body: Sequence[Sequence[str]]) -> list[str]:
     return lines
 
 
-def render_markdown(summary: Mapping[str, Any], figures: Mapping[str, Sequence[str]]) -> str:
+def render_markdown(summary: Mapping[str, Any], figures: Mapping[str, Sequence[str | Mapping[str, str]]]) -> str:
     """Render the report text from a summary (see :func:`build_summary`).
 
     Args:
         summary: The summary dict.
-        figures: Per study, the PNG file names written for it.
+        figures: Per study, its figures: a PNG file name, or ``{"file": name, "note": text}``
+            (note optional), or ``{"note": text}`` for a figure that was skipped (no link).
     """
     lines = ["# bsc_qp simulated user studies", ""]
     lines += [f"{summary['n_runs']} runs. Source of truth: `runs.csv`; paths under `runs/`.", ""]
@@ -259,45 +270,102 @@ def render_markdown(summary: Mapping[str, Any], figures: Mapping[str, Sequence[s
                 body,
             )
         if s["controller_comparisons"]:
-            lines += ["", "### Controller comparisons (paired per operator x condition; diff = other - qp)", ""]
-            body = [
-                [
-                    c["other"],
-                    c["metric"],
-                    f"{c['n']} ({c['n_nonzero']})",
-                    _f(c["median_a"], ".3g"),
-                    _f(c["median_b"], ".3g"),
-                    _f(c["median_diff"], ".3g"),
-                    _p(c["p_value"]) + (f" ({c['note']})" if c["note"] else ""),
-                    "yes" if c["rejected"] else "no",
-                    _f(c["rank_biserial"]),
-                ]
-                for c in s["controller_comparisons"]
-            ]
-            lines += _table(
-                [
-                    "other",
-                    "metric",
-                    "pairs (non-zero)",
-                    "median qp",
-                    "median other",
-                    "median diff",
-                    "p",
-                    "p < 0.05",
-                    "rank-biserial",
-                ],
-                body,
-            )
+            lines += _controller_tables(s["controller_comparisons"])
         if s["errors"]:
             lines += ["", "### Runs that raised", ""]
             lines += [
                 f"- operator {e['operator']}, {e['condition']}, {e['controller']}, seed {e['seed']}: `{e['error']}`"
                 for e in s["errors"]
             ]
-        if figures.get(study):
+        figs = figures.get(study) or []
+        if figs:
             lines += ["", "### Figures", ""]
-            lines += [f"![{name}]({name})" for name in figures[study]]
+            for fig in figs:
+                if isinstance(fig, str):
+                    lines.append(f"![{fig}]({fig})")
+                elif fig.get("file"):
+                    lines.append(f"![{fig['file']}]({fig['file']})")
+                    if fig.get("note"):
+                        lines.append(f"({fig['note']})")
+                else:
+                    lines.append(f"- {fig['note']}")
+                lines.append("")
+            lines.pop()
     return "\n".join(lines) + "\n"
+
+
+def _controller_tables(comparisons: Sequence[Mapping[str, Any]]) -> list[str]:
+    """Pooled (one pair per operator) table, then per-condition p-values and effect sizes."""
+    pooled = [c for c in comparisons if c["scope"] == POOLED_SCOPE]
+    per_cond = [c for c in comparisons if c["scope"] != POOLED_SCOPE]
+    lines = [
+        "",
+        "### Controller comparisons (diff = other - qp)",
+        "",
+        "Pooled test: one pair per operator, each side the operator's mean over the BSC conditions "
+        "(pairs are operators, not operator x condition units).",
+        "",
+    ]
+    body = [
+        [
+            c["other"],
+            c["metric"],
+            f"{c['n']} ({c['n_nonzero']})",
+            _f(c["median_a"], ".3g"),
+            _f(c["median_b"], ".3g"),
+            _f(c["median_diff"], ".3g"),
+            _p(c["p_value"]) + (f" ({c['note']})" if c["note"] else ""),
+            "yes" if c["rejected"] else "no",
+            _f(c["rank_biserial"]),
+        ]
+        for c in pooled
+    ]
+    lines += _table(
+        [
+            "other",
+            "metric",
+            "operators (non-zero)",
+            "median qp (operator means)",
+            "median other",
+            "median diff",
+            "p",
+            "p < 0.05",
+            "rank-biserial",
+        ],
+        body,
+    )
+    if per_cond:
+        conds = list(dict.fromkeys(c["scope"] for c in per_cond))
+        cell = {(c["other"], c["metric"], c["scope"]): c for c in per_cond}
+        lines += [
+            "",
+            "Per condition, paired per operator: p / rank-biserial / pairs (non-zero differences).",
+            "",
+        ]
+        body = []
+        for other, metric in dict.fromkeys((c["other"], c["metric"]) for c in per_cond):
+            row = [other, metric]
+            for cond in conds:
+                c = cell.get((other, metric, cond))
+                row.append("-" if c is None else f"{_p(c['p_value'])} / {_f(c['rank_biserial'])} / {c['n_nonzero']}")
+            body.append(row)
+        lines += _table(["other", "metric", *conds], body)
+    return lines
+
+
+def _figure_entry(name: str, ok: bool, drawn: bool, skipped_note: str) -> dict[str, str]:
+    if ok:
+        return {"file": name}
+    if drawn:
+        return {"note": skipped_note}
+    return {"note": f"{name} not found (figures not drawn, --no-figures): skipped"}
+
+
+def _missing_paths(rows: Sequence[Mapping[str, Any]], out: Path, study: str, scenario: str) -> tuple[int, int] | None:
+    """(runs without a readable path file, runs) of a scenario; None when all have one."""
+    rs = [r for r in rows if r["study"] == study and r["scenario"] == scenario]
+    missing = sum(1 for r in rs if not r["path_file"] or not (out / r["path_file"]).is_file())
+    return (missing, len(rs)) if missing else None
 
 
 def write_report(out_dir: str | os.PathLike[str], figures: bool = True) -> dict[str, Any]:
@@ -311,30 +379,42 @@ def write_report(out_dir: str | os.PathLike[str], figures: bool = True) -> dict[
         The summary dict.
 
     Raises:
-        FileNotFoundError: ``runs.csv`` is missing.
+        FileNotFoundError: The folder or its ``runs.csv`` is missing.
+        bsc_qp.study.store.CsvHeaderError: ``runs.csv`` has another header (a ``ValueError``).
     """
     out = Path(out_dir)
     csv_path = out / "runs.csv"
-    if not csv_path.exists():
+    if not out.is_dir():
+        raise FileNotFoundError(f"{out}: no such folder")
+    if not csv_path.is_file():
         raise FileNotFoundError(f"{csv_path} not found: not a study folder")
     rows = _sorted_rows(read_rows(csv_path))
     summary = build_summary(rows)
-    figs: dict[str, list[str]] = {}
+    figs: dict[str, list[dict[str, str]]] = {}
     for study, s in summary["studies"].items():
-        names = []
+        entries: list[dict[str, str]] = []
         for metric in ("distance_m", "time_s"):
             if study == "dynamic" and metric == "distance_m":
                 continue  # the paper recorded time only in the dynamic study
             name = f"{study}_{metric.split('_')[0]}_box.png"
-            names.append(name)
             if figures:
-                box_plot(rows, study, metric, out / name, s["controllers"], s["conditions"])
+                ok = box_plot(rows, study, metric, out / name, s["controllers"], s["conditions"])
+            else:
+                ok = (out / name).is_file()
+            entries.append(_figure_entry(name, ok, figures, f"no finite {metric} values: box plot skipped"))
         for scenario in s["scenarios"]:
             name = f"{study}_{scenario}_paths.png"
-            names.append(name)
             if figures:
-                trajectory_overlay(rows, out, study, scenario, out / name, s["controllers"], s["conditions"])
-        figs[study] = names
+                ok = trajectory_overlay(rows, out, study, scenario, out / name, s["controllers"], s["conditions"])
+            else:
+                ok = (out / name).is_file()
+            entry = _figure_entry(name, ok, figures, f"{scenario}: no path files found: trajectory overlay skipped")
+            if ok:
+                missing = _missing_paths(rows, out, study, scenario)
+                if missing:
+                    entry["note"] = f"{missing[0]} of {missing[1]} runs have no path file and are not drawn"
+            entries.append(entry)
+        figs[study] = entries
     write_json_atomic(out / "summary.json", summary)
     write_bytes_atomic(out / "report.md", render_markdown(summary, figs).encode())
     return summary

@@ -12,27 +12,39 @@ driven until then. A run whose episode function *raised* is recorded with
 ``success = False``, empty (NaN) metrics and the error text in ``error``; the
 statistics leave such runs out of every pair (pairwise deletion) and the report
 counts them.
+
+Dead workers and signals. A worker process that dies (``os._exit``, a crash) costs
+only the run that killed it: the runs in flight with it are rerun on a rebuilt
+pool, one at a time, and only a run that is in flight at
+:data:`MAX_WORKER_KILLS` worker deaths is recorded as an error. SIGTERM stops the
+workers and raises :class:`StudyTerminated` (exit code 143) with every finished
+row kept; a rerun resumes.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
 import multiprocessing
 import os
+import signal
 import sys
+import threading
 import time
 import traceback
-from collections.abc import Callable, Sequence
+from collections import deque
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
 from .design import BSC_CONTROLLERS, RunSpec, make_disturbance, parse_controllers, plan_dynamic, plan_validation
 from .store import METRIC_KEYS, append_row, read_rows, row_key, save_path, write_json_atomic
 
-__all__ = ["EpisodeFn", "execute_runs", "run_one", "run_study", "STUDIES"]
+__all__ = ["EpisodeFn", "MAX_WORKER_KILLS", "StudyTerminated", "execute_runs", "run_one", "run_study", "STUDIES"]
 
 #: Signature of ``bsc_qp.sim.runner.run_episode`` (interface contract).
 EpisodeFn = Callable[..., Any]
@@ -149,6 +161,66 @@ def _mp_context() -> multiprocessing.context.BaseContext:
     return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
 
 
+class StudyTerminated(SystemExit):
+    """Raised in the main process when it receives SIGTERM during :func:`execute_runs`.
+
+    A :class:`SystemExit` with code ``128 + signal number`` (143 for SIGTERM, the shell's
+    convention), raised after the worker pool has been shut down and its processes
+    terminated. Finished runs are in ``runs.csv``; a rerun resumes from them.
+    """
+
+
+class _SigtermGuard:
+    """SIGTERM handler for the duration of a study; never interrupts the writing of a row.
+
+    Installed only in the main thread (``signal.signal`` works nowhere else); the previous
+    handler is restored on exit.
+    """
+
+    def __init__(self) -> None:
+        self.previous: Any = None
+        self.installed = False
+        self.critical = False
+        self.pending: int | None = None
+        self.fired = False
+
+    def __enter__(self) -> _SigtermGuard:
+        if threading.current_thread() is threading.main_thread():
+            try:
+                self.previous = signal.signal(signal.SIGTERM, self._handle)
+                self.installed = True
+            except (ValueError, OSError):  # e.g. an embedding interpreter without signals
+                self.installed = False
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.installed:
+            signal.signal(signal.SIGTERM, self.previous if self.previous is not None else signal.SIG_DFL)
+            self.installed = False
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.fired:
+            return  # already stopping: let the clean-up (terminating the workers) finish
+        if self.critical:
+            self.pending = signum  # raised when the row is complete
+            return
+        self.fired = True
+        raise StudyTerminated(128 + signum)
+
+    @contextlib.contextmanager
+    def critical_section(self) -> Iterator[None]:
+        """Defer SIGTERM until the block is done (a row and its path file are written whole)."""
+        self.critical = True
+        try:
+            yield
+        finally:
+            self.critical = False
+        if self.pending is not None:
+            signum, self.pending = self.pending, None
+            self.fired = True
+            raise StudyTerminated(128 + signum)
+
+
 def execute_runs(
     specs: Sequence[RunSpec],
     out_dir: str | os.PathLike[str],
@@ -160,6 +232,18 @@ def execute_runs(
     save_paths: bool = True,
 ) -> dict[str, int]:
     """Execute the runs not yet in ``out_dir/runs.csv``, appending each as it finishes.
+
+    Worker deaths. With ``jobs > 1`` a worker process that dies (``os._exit``, a segfault,
+    the OOM killer) breaks the whole process pool, and every run in flight fails with it. Those
+    runs are not recorded: the pool is rebuilt and they are rerun one at a time, so the run that
+    kills a worker is identified; it is recorded as an error once it has been in flight at
+    :data:`MAX_WORKER_KILLS` worker deaths. The other runs carry on. With ``jobs == 1`` episodes
+    run in this process, so a hard exit ends the study (finished runs are kept).
+
+    SIGTERM. While this function runs, SIGTERM shuts the pool down (pending runs cancelled),
+    terminates the worker processes and raises :class:`StudyTerminated` (exit code 143); rows
+    already written stay (a row being written is finished first). The previous handler is
+    restored afterwards.
 
     Args:
         specs: Runs to do.
@@ -174,6 +258,9 @@ def execute_runs(
 
     Returns:
         Counts: ``planned``, ``skipped`` (already in the CSV), ``done``, ``errors`` (among done).
+
+    Raises:
+        StudyTerminated: On SIGTERM.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -186,24 +273,49 @@ def execute_runs(
 
         bar = tqdm(total=len(todo), file=sys.stderr, desc="runs", unit="run", dynamic_ncols=True)
 
-    def finish(spec: RunSpec, row: dict[str, Any], path: dict[str, Any] | None) -> None:
-        _record(out, spec, row, path, save_paths)
-        counts["done"] += 1
-        counts["errors"] += bool(row["error"])
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(errors=counts["errors"])
+    with _SigtermGuard() as guard:
 
-    try:
-        if jobs <= 1 or len(todo) <= 1:
-            for spec in todo:
-                finish(*_worker(spec, episode_fn))
-        else:
-            _run_parallel(todo, episode_fn, jobs, finish)
-    finally:
-        if bar is not None:
-            bar.close()
+        def finish(spec: RunSpec, row: dict[str, Any], path: dict[str, Any] | None) -> None:
+            with guard.critical_section():
+                _record(out, spec, row, path, save_paths)
+            counts["done"] += 1
+            counts["errors"] += bool(row["error"])
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(errors=counts["errors"])
+
+        try:
+            if jobs <= 1 or len(todo) <= 1:
+                for spec in todo:
+                    finish(*_worker(spec, episode_fn))
+            else:
+                _run_parallel(todo, episode_fn, jobs, finish)
+        finally:
+            if bar is not None:
+                bar.close()
     return counts
+
+
+#: A run in flight at this many worker-process deaths is recorded as an error (the second
+#: time it runs alone, so it is certainly the one that kills its worker).
+MAX_WORKER_KILLS: int = 2
+
+
+def _new_pool(jobs: int) -> ProcessPoolExecutor:
+    return ProcessPoolExecutor(max_workers=jobs, mp_context=_mp_context())
+
+
+def _kill_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel pending work and terminate the worker processes now (not after their current run)."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())  # private, but the only handle
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        with contextlib.suppress(Exception):
+            if proc.is_alive():
+                proc.terminate()
+    for proc in procs:
+        with contextlib.suppress(Exception):
+            proc.join(timeout=5.0)
 
 
 def _run_parallel(
@@ -212,35 +324,77 @@ def _run_parallel(
     jobs: int,
     finish: Callable[[RunSpec, dict[str, Any], dict[str, Any] | None], None],
 ) -> None:
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=_mp_context())
+    queue: deque[RunSpec] = deque(todo)
+    suspects: deque[RunSpec] = deque()  # in flight when a worker died: rerun one at a time
+    strikes: dict[tuple, int] = {}
     pending: dict[Future, RunSpec] = {}
-    queue = list(reversed(todo))
+    lost: list[RunSpec] = []  # in flight in the pool that just broke
+    pool = _new_pool(jobs)
+
+    def submit(spec: RunSpec) -> None:
+        try:
+            pending[pool.submit(_worker, spec, episode_fn)] = spec
+        except BrokenProcessPool:
+            lost.append(spec)
+
+    def collect(fut: Future, spec: RunSpec) -> None:
+        try:
+            _, row, path = fut.result()
+        except BrokenProcessPool:
+            lost.append(spec)
+            return
+        except Exception as exc:  # noqa: BLE001 - e.g. the result could not be pickled
+            row, path = _worker_crash_row(spec, f"worker failed: {type(exc).__name__}: {exc}"), None
+        finish(spec, row, path)
+
     try:
-        # Keep a bounded number of tasks in flight so an interrupt cancels little work.
-        while queue or pending:
-            while queue and len(pending) < 2 * jobs:
-                spec = queue.pop()
-                pending[pool.submit(_worker, spec, episode_fn)] = spec
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                spec = pending.pop(fut)
-                try:
-                    _, row, path = fut.result()
-                except Exception as exc:  # noqa: BLE001 - e.g. a worker died
-                    row, path = _worker_crash_row(spec, exc), None
-                finish(spec, row, path)
+        while queue or suspects or pending:
+            if not pending and suspects:
+                submit(suspects.popleft())  # alone in the pool
+            elif not suspects:
+                # Keep a bounded number of tasks in flight so an interrupt cancels little work.
+                while queue and len(pending) < 2 * jobs and not lost:
+                    submit(queue.popleft())
+            if pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    collect(fut, pending.pop(fut))
+            if lost:
+                # A worker died: the pool is broken and every future still pending fails with it;
+                # keep the results that made it back, rerun the rest on a new pool.
+                wait(pending, timeout=60.0)
+                for fut, spec in list(pending.items()):
+                    if fut.done():
+                        collect(fut, spec)
+                    else:
+                        lost.append(spec)
+                pending.clear()
+                _kill_pool(pool)
+                for spec in lost:
+                    strikes[spec.key] = strikes.get(spec.key, 0) + 1
+                    if strikes[spec.key] >= MAX_WORKER_KILLS:
+                        msg = f"worker process died {strikes[spec.key]} times running this run (BrokenProcessPool)"
+                        finish(spec, _worker_crash_row(spec, msg), None)
+                    else:
+                        suspects.append(spec)
+                print(
+                    f"warning: a worker process died; {len(suspects)} run(s) in flight are rerun one at a time",
+                    file=sys.stderr,
+                )
+                lost.clear()
+                pool = _new_pool(jobs)
     except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)
+        _kill_pool(pool)
         raise
     pool.shutdown(wait=True)
 
 
-def _worker_crash_row(spec: RunSpec, exc: BaseException) -> dict[str, Any]:
+def _worker_crash_row(spec: RunSpec, error: str) -> dict[str, Any]:
     row = _condition_columns(spec)
     for key in METRIC_KEYS:
         row[key] = None
     row["success"] = False
-    row["error"] = f"worker failed: {type(exc).__name__}: {exc}"
+    row["error"] = error
     row["wall_s"] = None
     return row
 

@@ -25,6 +25,7 @@ __all__ = [
     "ALPHA_LEVEL",
     "COMPARISON_METRICS",
     "PAPER_HYPOTHESES",
+    "POOLED_SCOPE",
     "PairedResult",
     "PaperHypothesis",
     "controller_comparisons",
@@ -273,6 +274,20 @@ def paper_hypotheses(rows: Sequence[Mapping[str, Any]], controllers: Sequence[st
     return out
 
 
+#: ``scope`` of the pooled controller comparison (one pair per operator).
+POOLED_SCOPE: str = "pooled"
+
+
+def _value(row: Mapping[str, Any], metric: str) -> float:
+    """A run's metric as a float; NaN for a run that raised (pairwise deletion, also for ``success``)."""
+    if row.get("error"):
+        return math.nan
+    try:
+        return float(row[metric])
+    except (TypeError, ValueError):
+        return math.nan
+
+
 def controller_comparisons(
     rows: Sequence[Mapping[str, Any]],
     study: str,
@@ -280,31 +295,64 @@ def controller_comparisons(
     others: Sequence[str] = ("linear", "linear-angular"),
     metrics: Sequence[str] = COMPARISON_METRICS,
 ) -> list[dict[str, Any]]:
-    """Paired comparisons of ``baseline`` against each other controller, pooled over conditions.
+    """Paired comparisons of ``baseline`` against each other controller (differences ``other - baseline``).
 
-    Pairs are (operator, BSC condition) units run with the same seed by both controllers.
-    Differences are ``other - baseline``.
+    Two kinds of test per (other, metric), told apart by ``scope``:
+
+    - per condition (``scope`` = the condition's name): one pair per operator, the two
+      controllers' runs of that condition (same seed) -- the paper's operator-paired design;
+    - ``scope = "pooled"`` (:data:`POOLED_SCOPE`): one pair per operator, each side the
+      operator's mean over the BSC conditions both controllers completed.
+
+    An operator's runs under different conditions share the operator, so they are not
+    independent pairs; pooling operator x condition units into one test would overstate the
+    evidence, hence the per-operator means. Runs that raised are left out (pairwise deletion).
 
     Returns:
-        One dict per (other, metric): ``study``, ``baseline``, ``other``, ``metric`` and the
-        :class:`PairedResult` fields. Empty if ``baseline`` was not run.
+        One dict per (other, metric, scope), pooled first and then the conditions in plan
+        order: ``study``, ``baseline``, ``other``, ``metric``, ``scope``, ``unit`` (what a pair
+        is), ``n_conditions`` and the :class:`PairedResult` fields. Empty if ``baseline`` was
+        not run.
     """
-    units: dict[str, dict[tuple, Mapping[str, Any]]] = {}
+    from .design import VALIDATION_CONDITIONS
+
+    units: dict[str, dict[tuple[int, str, int], Mapping[str, Any]]] = {}
     for r in rows:
         if r["study"] == study and r["controller"] != "manual":
-            units.setdefault(r["controller"], {})[(int(r["operator"]), r["condition"], int(r["seed"]))] = r
+            units.setdefault(r["controller"], {})[(int(r["operator"]), str(r["condition"]), int(r["seed"]))] = r
     out: list[dict[str, Any]] = []
     if baseline not in units:
         return out
+    known = [c.name for c in VALIDATION_CONDITIONS]
     for other in others:
         if other not in units:
             continue
         keys = sorted(set(units[baseline]) & set(units[other]))
+        present = {k[1] for k in keys}
+        conditions = [c for c in known if c in present] + sorted(present - set(known))
+        operators = sorted({k[0] for k in keys})
         for metric in metrics:
-            a = [float(units[baseline][k][metric]) for k in keys]
-            b = [float(units[other][k][metric]) for k in keys]
-            res = paired_test(a, b)
-            out.append({"study": study, "baseline": baseline, "other": other, "metric": metric, **res.to_dict()})
+            a = {k: _value(units[baseline][k], metric) for k in keys}
+            b = {k: _value(units[other][k], metric) for k in keys}
+            head = {"study": study, "baseline": baseline, "other": other, "metric": metric}
+            mean_a, mean_b = [], []
+            for op in operators:
+                both = [k for k in keys if k[0] == op and math.isfinite(a[k]) and math.isfinite(b[k])]
+                mean_a.append(float(np.mean([a[k] for k in both])) if both else math.nan)
+                mean_b.append(float(np.mean([b[k] for k in both])) if both else math.nan)
+            out.append(
+                {
+                    **head,
+                    "scope": POOLED_SCOPE,
+                    "unit": "operator (mean over conditions)",
+                    "n_conditions": len(conditions),
+                    **paired_test(mean_a, mean_b).to_dict(),
+                }
+            )
+            for cond in conditions:
+                ks = [k for k in keys if k[1] == cond]
+                res = paired_test([a[k] for k in ks], [b[k] for k in ks])
+                out.append({**head, "scope": cond, "unit": "operator", "n_conditions": 1, **res.to_dict()})
     return out
 
 

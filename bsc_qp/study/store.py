@@ -29,11 +29,15 @@ from typing import Any
 
 import numpy as np
 
+from .design import BSC_CONTROLLERS, VALIDATION_CONDITIONS
+
 __all__ = [
     "COLUMNS",
+    "CsvHeaderError",
     "METRIC_KEYS",
     "append_row",
     "load_path",
+    "plan_order_key",
     "read_rows",
     "row_key",
     "save_path",
@@ -52,6 +56,7 @@ METRIC_KEYS: tuple[str, ...] = (
     "alpha_total_variation",
     "operator_deviation",
     "fallback_count",
+    "stalled_s",
 )
 
 #: Columns of ``runs.csv`` in order.
@@ -112,6 +117,50 @@ def row_key(row: Mapping[str, Any]) -> tuple[str, int, str, str, int]:
     return (str(row["study"]), int(row["operator"]), str(row["condition"]), str(row["controller"]), int(row["seed"]))
 
 
+_STUDY_ORDER = ("validation", "dynamic")
+# Condition order of the plans (the dynamic study's "manual", "bsc" are among the validation study's).
+_CONDITION_ORDER = tuple(c.name for c in VALIDATION_CONDITIONS)
+_CONTROLLER_ORDER = ("manual", *BSC_CONTROLLERS)
+
+
+def _rank(value: str, order: tuple[str, ...]) -> tuple[int, str]:
+    try:
+        return (order.index(value), "")
+    except ValueError:
+        return (len(order), value)  # unknown names after the known ones, alphabetically
+
+
+def plan_order_key(row: Mapping[str, Any]) -> tuple:
+    """Sort key putting rows in the studies' plan order: study, operator, condition, controller, seed.
+
+    Independent of the order in which parallel workers finished (the CSV's order).
+    """
+    return (
+        _rank(str(row["study"]), _STUDY_ORDER),
+        int(row["operator"]),
+        _rank(str(row["condition"]), _CONDITION_ORDER),
+        _rank(str(row["controller"]), _CONTROLLER_ORDER),
+        int(row["seed"]),
+    )
+
+
+class CsvHeaderError(ValueError):
+    """``runs.csv`` has a header other than :data:`COLUMNS` (another tool's file or another version)."""
+
+
+def _header_error(path: Path, header: list[str]) -> CsvHeaderError:
+    missing = [c for c in COLUMNS if c not in header]
+    unknown = [c for c in header if c not in COLUMNS]
+    parts = []
+    if missing:
+        parts.append(f"missing columns {', '.join(missing)}")
+    if unknown:
+        parts.append(f"unknown columns {', '.join(unknown)}")
+    if not parts:
+        parts.append("columns in another order or repeated")
+    return CsvHeaderError(f"{path}: unexpected runs.csv header: {'; '.join(parts)}")
+
+
 def _complete_prefix_length(data: bytes) -> int:
     """Byte length of ``data`` up to and including its last newline."""
     return data.rfind(b"\n") + 1
@@ -120,11 +169,16 @@ def _complete_prefix_length(data: bytes) -> int:
 def read_rows(csv_path: str | os.PathLike[str]) -> list[dict[str, Any]]:
     """Read ``runs.csv``; typed values, incomplete or malformed lines ignored.
 
-    When a key occurs more than once (a retried run) the last row wins; rows keep the
-    order of their first appearance.
+    When a key occurs more than once (a retried run) the last row wins. Rows come in plan
+    order (:func:`plan_order_key`), not in the file's completion order, so everything built
+    from them is the same for any number of worker processes.
 
     Returns:
         Rows as dicts keyed by :data:`COLUMNS`; an empty list if the file does not exist.
+
+    Raises:
+        CsvHeaderError: The header is not :data:`COLUMNS`; the message names the file and the
+            missing / unknown columns.
     """
     path = Path(csv_path)
     if not path.exists():
@@ -133,10 +187,10 @@ def read_rows(csv_path: str | os.PathLike[str]) -> list[dict[str, Any]]:
     text = data[: _complete_prefix_length(data)].decode("utf-8", errors="replace")
     reader = csv.reader(io.StringIO(text))
     header = next(reader, None)
-    if header is None or tuple(header) != COLUMNS:
-        if header is None:
-            return []
-        raise ValueError(f"{path}: unexpected header {header}; expected {list(COLUMNS)}")
+    if header is None:
+        return []
+    if tuple(header) != COLUMNS:
+        raise _header_error(path, header)
     by_key: dict[tuple, dict[str, Any]] = {}
     for fields in reader:
         if len(fields) != len(COLUMNS):
@@ -147,7 +201,7 @@ def read_rows(csv_path: str | os.PathLike[str]) -> list[dict[str, Any]]:
         except (ValueError, TypeError):
             continue
         by_key[key] = row
-    return list(by_key.values())
+    return sorted(by_key.values(), key=plan_order_key)
 
 
 def append_row(csv_path: str | os.PathLike[str], row: Mapping[str, Any]) -> None:
