@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from ..sim.metrics import METRIC_NAMES
 from .design import BSC_CONTROLLERS, VALIDATION_CONDITIONS
 
 __all__ = [
@@ -44,20 +45,8 @@ __all__ = [
     "write_json_atomic",
 ]
 
-#: Metric keys of the simulator's ``EpisodeRecord.metrics`` (interface contract).
-METRIC_KEYS: tuple[str, ...] = (
-    "success",
-    "time_s",
-    "distance_m",
-    "collisions",
-    "robot_at_fault_collisions",
-    "min_clearance_m",
-    "mean_alpha",
-    "alpha_total_variation",
-    "operator_deviation",
-    "fallback_count",
-    "stalled_s",
-)
+#: Metric keys of the simulator's ``EpisodeRecord.metrics`` (one list, owned by the simulator).
+METRIC_KEYS: tuple[str, ...] = tuple(METRIC_NAMES)
 
 #: Columns of ``runs.csv`` in order.
 COLUMNS: tuple[str, ...] = (
