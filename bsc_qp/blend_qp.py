@@ -251,7 +251,7 @@ class BlendedQPController(SharedController):
             K=robot.actuator_map(pose.theta),
             u_op=u_op,
             u_ag=u_ag,
-            u_prev=robot.clamp_to_velocity_limits(self._u_prev),
+            u_prev=self._u_prev,  # always within the speed limits: reset() clamps, step() stores limited commands
             xi_op=xi_op,
             xi_ag=xi_ag,
             xi_ref=(1.0 - alpha) * xi_op + alpha * xi_ag,
@@ -448,17 +448,18 @@ class BlendedQPController(SharedController):
         else:
             u = ctx.K @ x[:3]
             eq_residual = float(np.abs(self._A @ x - self._b).max()) if self._A.shape[0] else 0.0
-        if not robot.is_within_limits(u, ctx.u_prev, dt, tol=1e-6) or eq_residual > 1e-6:
-            reason = f"QP backend {self.backend_name!r} answer breaks the limits ({status})"
-            return self._brake_result(ctx, alpha, "solver_inaccurate", reason, ref, t_solve, stages)
-        if not robot.is_within_limits(u, ctx.u_prev, dt, tol=1e-12):
+        if eq_residual > 1e-6 or not robot.is_within_limits(u, ctx.u_prev, dt, tol=1e-12):
+            if eq_residual > 1e-6 or not robot.is_within_limits(u, ctx.u_prev, dt, tol=1e-6):
+                reason = f"QP backend {self.backend_name!r} answer breaks the limits ({status})"
+                return self._brake_result(ctx, alpha, "solver_inaccurate", reason, ref, t_solve, stages)
             u = robot.saturate(u, ctx.u_prev, dt)  # remove round-off beyond the limits
         labels = self._ineq_labels
         gap = self._h - self._G @ x
-        active = tuple(labels[i] for i in np.flatnonzero(gap <= _ACTIVE_TOL) if i != self._slack_row)
+        sr = self._slack_row
+        active = tuple([labels[i] for i in np.flatnonzero(gap <= _ACTIVE_TOL).tolist() if i != sr])
         slack = max(xl[3], 0.0)
         reason = "obstacle barrier relaxed (slack > 0)" if slack > 1e-9 else None
-        if obstacle_dist is not None and self.obstacle_barrier is not None and float(obstacle_dist.min()) <= 1e-9:
+        if ctx.centre_point_dropped:
             note = "obstacle point at the robot's centre ignored (no direction to keep away from)"
             reason = note if reason is None else f"{reason}; {note}"
         return ControlResult(

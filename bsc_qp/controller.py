@@ -93,6 +93,10 @@ _MAX_PLAUSIBLE = 1.0e3
 
 
 def _finite_fields(name: str, obj: Any, values: tuple[Any, ...]) -> None:
+    if type(values[0]) is float and type(values[1]) is float and type(values[2]) is float:  # the common case
+        if math.isfinite(values[0]) and math.isfinite(values[1]) and math.isfinite(values[2]):
+            return
+        raise _BadInput(name, obj, "contains NaN or inf")
     for v in values:
         if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
             raise _BadInput(name, obj, "fields must be real numbers")
@@ -215,8 +219,9 @@ class SharedController:
                 raise _BadInput("obstacles", obstacles, "expected an (N, 2) array of numbers") from None
             if obs.ndim != 2 or obs.shape[1] != 2:
                 raise _BadInput("obstacles", obstacles, f"expected shape (N, 2), got {obs.shape}")
-            if not np.isfinite(obs).all():
-                raise _BadInput("obstacles", obstacles, "contains NaN or inf")
+            # one reduction instead of an isfinite pass: NaN/inf (and absurd 1e308-scale values) make the sum non-finite
+            if obs.shape[0] and not math.isfinite(float(obs.sum())):
+                raise _BadInput("obstacles", obstacles, "contains NaN or inf (or absurdly large values)")
         try:
             dtf = float(dt)
         except (TypeError, ValueError):

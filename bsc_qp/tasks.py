@@ -69,6 +69,8 @@ class TickContext:
         obstacles_in_robot: Obstacle points (N, 2) [m] in the robot frame.
         obstacle_dist: Their distances from the robot's centre [m] (computed if None).
         barrier_points: Set by :class:`ObstacleBarrier`: the points that got a row.
+        centre_point_dropped: Set by :class:`ObstacleBarrier` when a point at the
+            robot's centre (no direction to keep away from) got no row.
     """
 
     robot: RobotModel
@@ -86,6 +88,7 @@ class TickContext:
     obstacles_in_robot: np.ndarray
     obstacle_dist: np.ndarray | None = None
     barrier_points: np.ndarray | None = None
+    centre_point_dropped: bool = False
 
 
 def _weights3(name: str, weights: tuple[float, float, float] | float) -> np.ndarray:
@@ -377,14 +380,17 @@ class ObstacleBarrier(InequalityConstraint):
         return self._select(obstacles_in_robot, radius)[0]
 
     def _select(
-        self, pts: np.ndarray, radius: float, dist: np.ndarray | None = None
+        self, pts: np.ndarray, radius: float, dist: np.ndarray | None = None, ctx: TickContext | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         if pts.shape[0] == 0:
             return pts, np.zeros(0)
         if dist is None:
             dist = np.sqrt(pts[:, 0] * pts[:, 0] + pts[:, 1] * pts[:, 1])
         reach = radius + self.safety_distance_m + self.influence_m
-        if not (dist.max() <= reach and dist.min() > 1e-9):
+        dmin = float(dist.min())
+        if not (dmin > 1e-9 and dist.max() <= reach):
+            if dmin <= 1e-9 and ctx is not None:
+                ctx.centre_point_dropped = True
             keep = (dist > 1e-9) & (dist <= reach)
             pts, dist = pts[keep], dist[keep]
         if pts.shape[0] <= self.max_points:
@@ -407,7 +413,7 @@ class ObstacleBarrier(InequalityConstraint):
         m = self.max_points
         G.fill(0.0)
         h.fill(1.0)
-        pts, dist = self._select(ctx.obstacles_in_robot, ctx.robot.radius, ctx.obstacle_dist)
+        pts, dist = self._select(ctx.obstacles_in_robot, ctx.robot.radius, ctx.obstacle_dist, ctx)
         k = pts.shape[0]
         ctx.barrier_points = pts
         if k:
