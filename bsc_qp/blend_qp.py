@@ -227,6 +227,31 @@ class BlendedQPController(SharedController):
         self._eq_labels: tuple[str, ...] = tuple(f"nonholonomic_{i}" for i in range(me))
         self._slack_row = labels.index("slack_nonneg") if "slack_nonneg" in labels else -1
         self.fail_next_solve = False  # test hook: the next solve reports a backend failure
+        # Fast path for the default configuration (differential drive, default primary and limit rows,
+        # nothing for the secondaries to do): the same rows as _assemble, written with scalars and
+        # two vector products; tests check both paths give the same answer.
+        barrier_ok = obstacle_barrier is None or type(obstacle_barrier) is ObstacleBarrier
+        self.use_fast_path = (
+            self._diff_drive
+            and self._fast_limits
+            and type(self.primary) is BlendedPrimaryTask
+            and not self._needs_stage2
+            and (priority == "strict" or not self.secondary)
+            and barrier_ok
+            and len(self._inequalities) == (2 if obstacle_barrier is None else 3)
+        )
+        if self.use_fast_path:
+            n_lim = self._n_vel + 2 * robot.n_u
+            self._Gu_col0 = self._Gu_limits[:, 0].copy()
+            self._G[:n_lim, 2] = self._Gu_limits[:, 1]  # constant column (yaw rate)
+            self._G[:n_lim, 3] = 0.0
+            self._G_col0 = self._G[:n_lim, 0]
+            self._G_col1 = self._G[:n_lim, 1]
+            self._w_primary = tuple(float(w) for w in self.primary.weights)
+            self._P_fast = np.diag([*(w + _REG for w in self._w_primary), 0.0])
+            self._P_fast[3, 3] = obstacle_barrier.slack_quadratic if obstacle_barrier is not None else 1.0
+            self._q[3] = obstacle_barrier.slack_linear if obstacle_barrier is not None else 0.0
+            self._barrier_rows = self._row_slices[2][1] if obstacle_barrier is not None else None
 
     # ------------------------------------------------------------------ QP
     def _context(
@@ -386,11 +411,53 @@ class BlendedQPController(SharedController):
         x[:3] = xi_star + N @ z
         return x, status, t
 
+    def _assemble_fast(
+        self,
+        pose: Pose2D,
+        operator: Twist,
+        autonomy: Twist,
+        obstacles_in_robot: np.ndarray,
+        dt: float,
+        alpha: float,
+        obstacle_dist: np.ndarray | None,
+    ) -> tuple[np.ndarray, None, bool, Twist]:
+        """Fill q, G, h, A of the default configuration in place (same rows as :meth:`_assemble`)."""
+        robot = self.robot
+        c, s = math.cos(pose.theta), math.sin(pose.theta)
+        a1 = 1.0 - alpha
+        v_ref = a1 * operator.v + alpha * autonomy.v
+        w_ref = a1 * operator.w + alpha * autonomy.w
+        wx, wy, wt = self._w_primary
+        q = self._q
+        q[0] = -wx * c * v_ref
+        q[1] = -wy * s * v_ref
+        q[2] = -wt * w_ref
+        np.multiply(self._Gu_col0, c, out=self._G_col0)
+        np.multiply(self._Gu_col0, s, out=self._G_col1)
+        pv, pw = self._u_prev.tolist()
+        av, aw = robot.max_linear_accel * dt, robot.max_angular_accel * dt
+        h, nv = self._h, self._n_vel
+        h[nv] = pv + av
+        h[nv + 1] = pw + aw
+        h[nv + 2] = av - pv
+        h[nv + 3] = aw - pw
+        dropped = False
+        if self._barrier_rows is not None:
+            assert self.obstacle_barrier is not None
+            rows = self._barrier_rows
+            _, dropped = self.obstacle_barrier.fill_rows(
+                self._G[rows], h[rows], obstacles_in_robot, obstacle_dist, pose.theta, dt, robot
+            )
+        A = self._A
+        A[0, 0] = -s
+        A[0, 1] = c
+        return self._P_fast, None, dropped, Twist(v_ref, w_ref)
+
     def _brake_result(
-        self, ctx: TickContext, alpha: float, status: str, reason: str, ref: Twist, t_solve: float, stages: int
+        self, dt: float, alpha: float, status: str, reason: str, ref: Twist, t_solve: float, stages: int
     ) -> ControlResult:
         """The flagged braking fallback of a failed solve."""
-        u = self.robot.brake(ctx.u_prev, ctx.dt)
+        u = self.robot.brake(self._u_prev, dt)
         return ControlResult(
             command=self.robot.u_to_twist(u),
             alpha=alpha,
@@ -414,22 +481,29 @@ class BlendedQPController(SharedController):
         obstacle_dist: np.ndarray | None = None,
     ) -> ControlResult:
         robot = self.robot
-        ctx = self._context(pose, operator, autonomy, goal, obstacles_in_robot, dt, alpha)
-        ctx.obstacle_dist = obstacle_dist
-        self._assemble(ctx)
-        ref = robot.u_to_twist((1.0 - alpha) * ctx.u_op + alpha * ctx.u_ag)
+        if self.use_fast_path:
+            P, ctx, centre_dropped, ref = self._assemble_fast(pose, operator, autonomy, obstacles_in_robot, dt, alpha,
+                                                              obstacle_dist)
+        else:
+            ctx = self._context(pose, operator, autonomy, goal, obstacles_in_robot, dt, alpha)
+            ctx.obstacle_dist = obstacle_dist
+            self._assemble(ctx)
+            P, centre_dropped = self._P, ctx.centre_point_dropped
+            ref = robot.u_to_twist((1.0 - alpha) * ctx.u_op + alpha * ctx.u_ag)
+        u_prev = self._u_prev
         if self.fail_next_solve:
             self.fail_next_solve = False
             x, status, t_solve = None, "injected_failure", 0.0
         else:
             try:
                 x, status, t_solve = self._backend.solve_stacked(
-                    self._P, self._q, self._M, self._upper, self._lower, self._A.shape[0]
+                    P, self._q, self._M, self._upper, self._lower, self._A.shape[0]
                 )
             except Exception as exc:  # a backend bug must not stop the robot loop
                 x, status, t_solve = None, f"backend raised {exc!r}", 0.0
         stages = 1
         if x is not None and self._needs_stage2:
+            assert ctx is not None
             x, status2, t2 = self._stage2(ctx, x)
             t_solve += t2
             stages = 2
@@ -437,7 +511,7 @@ class BlendedQPController(SharedController):
                 status = f"{status}; {status2}"
         if x is None or not all(map(math.isfinite, x.tolist())):
             return self._brake_result(
-                ctx, alpha, "solver_failed", f"QP backend {self.backend_name!r}: {status}", ref, t_solve, stages
+                dt, alpha, "solver_failed", f"QP backend {self.backend_name!r}: {status}", ref, t_solve, stages
             )
         xl = x.tolist()
         if self._diff_drive:
@@ -446,20 +520,21 @@ class BlendedQPController(SharedController):
             u = np.array([c * xl[0] + s * xl[1], xl[2]])
             eq_residual = abs(-s * xl[0] + c * xl[1])
         else:
+            assert ctx is not None
             u = ctx.K @ x[:3]
             eq_residual = float(np.abs(self._A @ x - self._b).max()) if self._A.shape[0] else 0.0
-        if eq_residual > 1e-6 or not robot.is_within_limits(u, ctx.u_prev, dt, tol=1e-12):
-            if eq_residual > 1e-6 or not robot.is_within_limits(u, ctx.u_prev, dt, tol=1e-6):
+        if eq_residual > 1e-6 or not robot.is_within_limits(u, u_prev, dt, tol=1e-12):
+            if eq_residual > 1e-6 or not robot.is_within_limits(u, u_prev, dt, tol=1e-6):
                 reason = f"QP backend {self.backend_name!r} answer breaks the limits ({status})"
-                return self._brake_result(ctx, alpha, "solver_inaccurate", reason, ref, t_solve, stages)
-            u = robot.saturate(u, ctx.u_prev, dt)  # remove round-off beyond the limits
+                return self._brake_result(dt, alpha, "solver_inaccurate", reason, ref, t_solve, stages)
+            u = robot.saturate(u, u_prev, dt)  # remove round-off beyond the limits
         labels = self._ineq_labels
         gap = self._h - self._G @ x
         sr = self._slack_row
         active = tuple([labels[i] for i in np.flatnonzero(gap <= _ACTIVE_TOL).tolist() if i != sr])
         slack = max(xl[3], 0.0)
         reason = "obstacle barrier relaxed (slack > 0)" if slack > 1e-9 else None
-        if ctx.centre_point_dropped:
+        if centre_dropped:
             note = "obstacle point at the robot's centre ignored (no direction to keep away from)"
             reason = note if reason is None else f"{reason}; {note}"
         return ControlResult(

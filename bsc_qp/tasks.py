@@ -302,6 +302,13 @@ class AccelerationLimits(InequalityConstraint):
         np.subtract(step, ctx.u_prev, out=h[n:])
 
 
+class _Flag:
+    __slots__ = ("centre_point_dropped",)
+
+    def __init__(self) -> None:
+        self.centre_point_dropped = False
+
+
 class ObstacleBarrier(InequalityConstraint):
     r"""Discrete-time control-barrier half-planes from obstacle points in the robot frame.
 
@@ -380,7 +387,7 @@ class ObstacleBarrier(InequalityConstraint):
         return self._select(obstacles_in_robot, radius)[0]
 
     def _select(
-        self, pts: np.ndarray, radius: float, dist: np.ndarray | None = None, ctx: TickContext | None = None
+        self, pts: np.ndarray, radius: float, dist: np.ndarray | None = None, flag: _Flag | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         if pts.shape[0] == 0:
             return pts, np.zeros(0)
@@ -389,8 +396,8 @@ class ObstacleBarrier(InequalityConstraint):
         reach = radius + self.safety_distance_m + self.influence_m
         dmin = float(dist.min())
         if not (dmin > 1e-9 and dist.max() <= reach):
-            if dmin <= 1e-9 and ctx is not None:
-                ctx.centre_point_dropped = True
+            if dmin <= 1e-9 and flag is not None:
+                flag.centre_point_dropped = True
             keep = (dist > 1e-9) & (dist <= reach)
             pts, dist = pts[keep], dist[keep]
         if pts.shape[0] <= self.max_points:
@@ -410,19 +417,38 @@ class ObstacleBarrier(InequalityConstraint):
         return pts[chosen], dist[chosen]
 
     def fill_qp_inequalities(self, ctx: TickContext, G: np.ndarray, h: np.ndarray) -> None:
+        pts, dropped = self.fill_rows(
+            G, h, ctx.obstacles_in_robot, ctx.obstacle_dist, ctx.pose.theta, ctx.dt, ctx.robot
+        )
+        ctx.barrier_points = pts
+        ctx.centre_point_dropped = dropped
+
+    def fill_rows(
+        self,
+        G: np.ndarray,
+        h: np.ndarray,
+        obstacles_in_robot: np.ndarray,
+        obstacle_dist: np.ndarray | None,
+        theta: float,
+        dt: float,
+        robot: RobotModel,
+    ) -> tuple[np.ndarray, bool]:
+        """Write the rows into ``G`` (n_rows x 4) and ``h``; return the points used and
+        whether a point at the robot's centre had to be dropped."""
         m = self.max_points
         G.fill(0.0)
         h.fill(1.0)
-        pts, dist = self._select(ctx.obstacles_in_robot, ctx.robot.radius, ctx.obstacle_dist, ctx)
+        flag = _Flag()
+        pts, dist = self._select(obstacles_in_robot, robot.radius, obstacle_dist, flag)
         k = pts.shape[0]
-        ctx.barrier_points = pts
         if k:
-            c, s = math.cos(ctx.pose.theta), math.sin(ctx.pose.theta)
+            c, s = math.cos(theta), math.sin(theta)
             # unit normals rotated into the world frame: R(theta) p / |p|
             inv = 1.0 / dist
             np.matmul(pts * inv[:, None], np.array([[c, s], [-s, c]]), out=G[:k, :2])
             G[:k, 3] = -1.0
-            gamma = min(1.0, self.decay_rate(ctx.robot) * ctx.dt)
-            np.multiply(dist - (ctx.robot.radius + self.safety_distance_m), gamma / ctx.dt, out=h[:k])
+            gamma = min(1.0, self.decay_rate(robot) * dt)
+            np.multiply(dist - (robot.radius + self.safety_distance_m), gamma / dt, out=h[:k])
         G[m, 3] = -1.0
         h[m] = 0.0
+        return pts, flag.centre_point_dropped

@@ -475,3 +475,24 @@ def test_example_control_loop_runs_headless():
     )
     assert out.returncode == 0, out.stdout + out.stderr
     assert "goal reached" in out.stdout
+
+
+def test_fast_path_matches_generic_assembly():
+    """The default configuration's scalar fast path builds the same QP as the generic task/constraint path."""
+    rng = np.random.default_rng(21)
+    fast, generic = BlendedQPController(TB), BlendedQPController(TB)
+    assert fast.use_fast_path
+    generic.use_fast_path = False
+    for _ in range(300):
+        pose, op, ag, goal, obs, prev, dt = _random_case(rng, TB)
+        fast.reset(prev)
+        generic.reset(prev)
+        rf, rg = fast.step(pose, op, ag, goal, obs, dt), generic.step(pose, op, ag, goal, obs, dt)
+        np.testing.assert_array_equal(fast._M, generic._M)
+        np.testing.assert_array_equal(fast._upper, generic._upper)
+        np.testing.assert_allclose(fast._q, generic._q, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(TB.twist_to_u(rf.command), TB.twist_to_u(rg.command), atol=1e-12)
+        assert rf.active == rg.active and rf.fallback == rg.fallback
+        assert rf.reference.v == pytest.approx(rg.reference.v) and rf.reference.w == pytest.approx(rg.reference.w)
+    assert not BlendedQPController(OMNI).use_fast_path
+    assert not BlendedQPController(TB, priority="weighted").use_fast_path
