@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal, Protocol
+from typing import Literal, Protocol, cast
 
 from ._checks import positive, real
 from .exceptions import ConfigurationError
@@ -189,5 +189,5 @@ def as_alpha_law(alpha: AlphaLaw | Callable[[AlphaContext], float] | float) -> A
     if isinstance(alpha, (int, float)):
         return ConstantAlpha(float(alpha))
     if callable(alpha):
-        return alpha
+        return cast(AlphaLaw, alpha)
     raise ConfigurationError("alpha", alpha, "give an alpha law, a callable or a number in [0, 1]")

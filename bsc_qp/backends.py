@@ -226,10 +226,10 @@ class CasadiBackend(QPBackend):
         self._views = []
         for key, arr in (("h", self._H), ("g", self._g), ("a", self._M), ("lba", self._lba), ("uba", self._uba),
                          ("lbx", self._lbx), ("ubx", self._ubx)):
-            view = memoryview(arr.ravel(order="K"))
+            view = arr.ravel(order="K").data  # a memoryview on the preallocated array
             self._views.append(view)
             buf.set_arg(f.index_in(key), view)
-        xview = memoryview(self._x)
+        xview = self._x.data
         self._views.append(xview)
         buf.set_res(f.index_out("x"), xview)
         self._buf, self._trigger = buf, trigger

@@ -525,15 +525,15 @@ class BlendedQPController(SharedController):
             eq_residual = float(np.abs(self._A @ x - self._b).max()) if self._A.shape[0] else 0.0
         if eq_residual > 1e-6 or not robot.is_within_limits(u, u_prev, dt, tol=1e-12):
             if eq_residual > 1e-6 or not robot.is_within_limits(u, u_prev, dt, tol=1e-6):
-                reason = f"QP backend {self.backend_name!r} answer breaks the limits ({status})"
-                return self._brake_result(dt, alpha, "solver_inaccurate", reason, ref, t_solve, stages)
+                why = f"QP backend {self.backend_name!r} answer breaks the limits ({status})"
+                return self._brake_result(dt, alpha, "solver_inaccurate", why, ref, t_solve, stages)
             u = robot.saturate(u, u_prev, dt)  # remove round-off beyond the limits
         labels = self._ineq_labels
         gap = self._h - self._G @ x
         sr = self._slack_row
         active = tuple([labels[i] for i in np.flatnonzero(gap <= _ACTIVE_TOL).tolist() if i != sr])
         slack = max(xl[3], 0.0)
-        reason = "obstacle barrier relaxed (slack > 0)" if slack > 1e-9 else None
+        reason: str | None = "obstacle barrier relaxed (slack > 0)" if slack > 1e-9 else None
         if centre_dropped:
             note = "obstacle point at the robot's centre ignored (no direction to keep away from)"
             reason = note if reason is None else f"{reason}; {note}"

@@ -1,0 +1,26 @@
+"""Static checks that CI runs with the tests: ruff on the whole tree, mypy on the core."""
+
+import glob
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_ruff_clean():
+    if shutil.which("ruff") is None:
+        pytest.skip("ruff not installed")
+    out = subprocess.run(["ruff", "check", "."], cwd=ROOT, capture_output=True, text=True)
+    assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_core_type_checks():
+    pytest.importorskip("mypy")
+    core = sorted(glob.glob(str(ROOT / "bsc_qp" / "*.py")))
+    cmd = [sys.executable, "-m", "mypy", "--ignore-missing-imports", "--follow-imports=silent", *core]
+    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    assert out.returncode == 0, out.stdout + out.stderr
