@@ -185,6 +185,29 @@ def test_recovery_is_decisive_when_the_executed_command_is_held_near_zero() -> N
     assert np.count_nonzero(np.diff(big)) <= 1  # at most the ramp out of the pre-recovery command, no flipping
 
 
+def test_recovery_that_times_out_does_not_chain_into_the_next() -> None:
+    # Blended control can cancel a recovery's turn (the agent spins one way, the operator the other): the robot
+    # stays parked and the recovery times out. Its own turn in place is not idling, so normal planning must get
+    # stuck_time_s before the next recovery; counted as idle it chained recoveries back to back (the dynamic
+    # study's lab runs: 11 in a row, 45 s of the agent commanding v = 0).
+    robot = TURTLEBOT
+    agent = DWAAgent(robot)
+    c = agent.config
+    pose = Pose2D(0.0, 0.0, 0.0)
+    pts = pose.to_local(post(0.45, -0.12, r=0.15, n=24))
+    in_rec = []
+    for _ in range(int((2.0 * c.stuck_time_s + c.recovery_time_s + 1.0) / c.dt)):
+        agent.plan(pose, (3.0, -0.5), pts, Twist(0.0, 0.0))  # executed command held at zero, robot parked
+        in_rec.append(agent.in_recovery)
+    flags = np.asarray(in_rec, dtype=int)
+    starts, ends = np.flatnonzero(np.diff(flags) == 1) + 1, np.flatnonzero(np.diff(flags) == -1) + 1
+    assert len(starts) >= 1 and len(ends) >= 1 and ends[0] > starts[0]
+    assert (ends[0] - starts[0]) * c.dt >= c.recovery_time_s - 2.0 * c.dt  # timed out: the escape was never reached
+    later = starts[starts > ends[0]]
+    gap_s = ((later[0] if len(later) else len(flags)) - ends[0]) * c.dt
+    assert gap_s >= c.stuck_time_s - 2.0 * c.dt
+
+
 def test_unreachable_goal_keeps_moving_without_collision() -> None:
     # the goal sits inside a closed box: the agent can never get there and must not freeze
     box = np.vstack((_wall(2.0, -0.8, 0.8), _wall(3.6, -0.8, 0.8), _hwall(-0.8, 2.0, 3.6), _hwall(0.8, 2.0, 3.6)))

@@ -136,7 +136,9 @@ class DWAConfig:
             point is within this bearing, then drives [rad].
         idle_speed_fraction: The agent's own commanded speed below this fraction of
             ``max_linear`` counts as idle; idling for ``stuck_time_s`` away from the
-            goal also starts a recovery.
+            goal also starts a recovery. A recovery's own turn in place does not
+            count, so one that times out is followed by at least ``stuck_time_s``
+            of normal planning, not chained into the next.
         escape_distance_m: Distance of the escape point placed in the freest
             scan direction [m].
         free_space_bins: Number of angular bins of the freest-direction search.
@@ -326,7 +328,8 @@ class DWAAgent:
         out = self._plan(pose, goal, obstacles_in_robot, current, route)
         self._last_cmd = (out.v, out.w)
         vmin = self.config.idle_speed_fraction * float(self.robot.max_linear)
-        self._idle_s = self._idle_s + self.config.dt if abs(out.v) < vmin else 0.0
+        # a recovery's own turn in place is not idling: it must not start the next recovery as soon as it ends
+        self._idle_s = self._idle_s + self.config.dt if abs(out.v) < vmin and not self.in_recovery else 0.0
         return out
 
     def _plan(
