@@ -268,25 +268,10 @@ def plan_dynamic(
     return _plan("dynamic", scenarios, conds, controllers, seed, ops)
 
 
-@dataclass(frozen=True)
-class _DisturbanceStandIn:
-    """Used only when the simulator's ``Disturbance`` cannot be imported (tests with fakes)."""
-
-    delay_s: float = 0.0
-    delay_range_s: tuple[float, float] | None = None
-    jitter_s: float = 0.0
-    visual_delay_s: float = 0.0
-    visual_delay_range_s: tuple[float, float] | None = None
-    drift_rad_per_s: float = 0.0
-    yaw_bias_rad_per_s: float = 0.0
-
-
 def make_disturbance(condition: Condition) -> Any:
-    """The simulator's ``Disturbance`` for a condition (a stand-in if the simulator is absent)."""
-    try:
-        from bsc_qp.sim.runner import Disturbance
-    except ImportError:
-        Disturbance = _DisturbanceStandIn  # noqa: N806
+    """The simulator's ``Disturbance`` for a condition."""
+    from bsc_qp.sim.runner import Disturbance
+
     return Disturbance(
         delay_s=condition.delay_s,
         delay_range_s=condition.delay_range_s,
