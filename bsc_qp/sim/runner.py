@@ -39,6 +39,7 @@ import math
 import os
 import tempfile
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -49,6 +50,7 @@ from ..exceptions import ConfigurationError
 from ..kinematics import RobotModel
 from ..types import Twist
 from .disturbances import LatencyChannel, OdometryDrift, VisualDelay, YawRateBias
+from .frame import TickFrame
 from .geometry import segments_cross
 from .metrics import compute_metrics
 from .scenarios import Scenario, build_layout, load_scenario
@@ -335,6 +337,7 @@ def run_episode(
     record_series: bool = True,
     scanner: ScannerConfig | None = None,
     profile: dict[str, float] | None = None,
+    observers: Sequence[Callable[[TickFrame], None]] = (),
 ) -> EpisodeRecord:
     """Simulate one episode.
 
@@ -352,6 +355,8 @@ def run_episode(
         profile: If a dict is given, wall time [s] per stage is accumulated into
             it (keys ``physics, scanner, dwa, operator, controller, other``) plus
             ``ticks``.
+        observers: Callables given a :class:`~bsc_qp.sim.frame.TickFrame` after every
+            control tick (e.g. a bag writer); they do not change the record.
 
     Returns:
         The :class:`EpisodeRecord`.
@@ -414,7 +419,8 @@ def run_episode(
         t = k * dt
         t0 = clock()
         true_pose = world.robot_pose()
-        scan = laser.scan(true_pose, rng_scan)
+        ranges = laser.ranges(true_pose, rng_scan)
+        scan = laser.points_from_ranges(ranges)
         t1 = clock()
         odom = odometry.read(true_pose, t)
         visual.push(t, (true_pose, scan))
@@ -424,8 +430,9 @@ def run_episode(
         latency.send(t, op_sent)
         got = latency.receive(t)
         t3 = clock()
+        true_twist = world.robot_twist()
         if agent is not None:
-            ag = agent.plan(odom, goal, scan, world.robot_twist(), route)
+            ag = agent.plan(odom, goal, scan, true_twist, route)
         else:
             ag = None
         t4 = clock()
@@ -444,6 +451,16 @@ def run_episode(
         )
         cmd: Twist = res.command
         t5 = clock()
+        if observers:
+            frame = TickFrame(
+                k=k, t=t, dt=dt, true_pose=true_pose, true_twist=true_twist, odom_pose=odom,
+                scan_angles_rad=laser.angles_rad, scan_ranges_m=ranges, scan_max_range_m=laser.config.max_range_m,
+                scan_points=scan, operator_sent=op_sent, operator_received=op_cmd, operator_age_s=op_age,
+                agent=ag, result=res, people_xy=world.people_positions(), people_velocity=world.people_velocities(),
+                people_radius_m=world.people_radius_m,
+            )
+            for observe in observers:
+                observe(frame)
         world.set_command(cmd)
         clear_tick = world.advance(dt, substeps)
         t6 = clock()

@@ -115,9 +115,12 @@ class LaserScanner:
 
     def scan(self, pose: Pose2D, rng: np.random.Generator | None = None) -> np.ndarray:
         """Hit points (N, 2) [m] in the robot frame (x forward, y left)."""
-        r = self.ranges(pose, rng)
-        hit = np.isfinite(r)
-        return self._dir_robot[hit] * r[hit, None]
+        return self.points_from_ranges(self.ranges(pose, rng))
+
+    def points_from_ranges(self, ranges_m: np.ndarray) -> np.ndarray:
+        """Hit points (N, 2) [m] in the robot frame for ranges from :meth:`ranges` (``inf`` beams dropped)."""
+        hit = np.isfinite(ranges_m)
+        return self._dir_robot[hit] * ranges_m[hit, None]
 
     # ------------------------------------------------------------------ backends
     def _ranges_numpy(self, pose: Pose2D) -> np.ndarray:

@@ -278,6 +278,12 @@ class World:
             return np.zeros((0, 2))
         return np.array([(b.position.x, b.position.y) for b in self.people_bodies], dtype=float)
 
+    def people_velocities(self) -> np.ndarray:
+        """People's velocities (P, 2) [m/s] (map frame), as set for the current tick."""
+        if not self.people_bodies:
+            return np.zeros((0, 2))
+        return np.array([(b.velocity.x, b.velocity.y) for b in self.people_bodies], dtype=float)
+
     # ------------------------------------------------------------------ stepping
     def _update_people(self, dt: float) -> None:
         """Point every person's velocity at where they will be ``dt`` seconds from now."""

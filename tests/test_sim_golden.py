@@ -1,0 +1,48 @@
+"""The simulator's records are unchanged by refactors (see tests/golden/golden.py)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent / "golden"))
+import golden  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def stored() -> dict:
+    return json.loads(golden.RECORDS.read_text())
+
+
+@pytest.mark.parametrize("name", [name for name, _ in golden.CASES])
+def test_record_matches_golden_fingerprint(stored: dict, name: str) -> None:
+    env = golden.environment()
+    if env != stored["environment"]:
+        pytest.skip(f"golden records were made with {stored['environment']['numpy']=} on other CPU features; "
+                    f"here numpy {env['numpy']}: last-bit differences are possible, so no exact comparison")
+    kwargs = dict(golden.CASES)[name]
+    assert golden.fingerprint(kwargs) == stored["records"][name], (
+        f"{name}: the record changed. If the change is meant, run `python tests/golden/golden.py --write` "
+        "and say why in the commit message."
+    )
+
+
+def test_observers_see_every_tick_and_change_nothing() -> None:
+    from bsc_qp.sim import Disturbance, run_episode
+
+    frames = []
+    kw = {"scenario": "lab", "controller": "qp", "seed": 7, "disturbance": Disturbance(delay_s=0.5)}
+    plain = run_episode(**kw).to_dict()
+    watched = run_episode(**kw, observers=[frames.append]).to_dict()
+    plain.pop("timing")
+    watched.pop("timing")
+    assert json.dumps(plain, sort_keys=True) == json.dumps(watched, sort_keys=True)
+    assert [f.k for f in frames] == list(range(len(plain["series"]["t"])))
+    f = frames[-1]
+    assert f.scan_ranges_m.shape == f.scan_angles_rad.shape
+    assert f.scan_points.shape[0] == int(sum(r < float("inf") for r in f.scan_ranges_m))
+    assert f.people_xy.shape == f.people_velocity.shape and f.people_xy.shape[0] == f.people_radius_m.shape[0] > 0
+    assert f.command == f.result.command
