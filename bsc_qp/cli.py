@@ -50,6 +50,7 @@ def _fail(message: str) -> int:
 
 
 def _add_run(sub: argparse._SubParsersAction) -> None:
+    from .sim.disturbances import DRIFT_MODELS
     from .sim.runner import CONTROLLERS
 
     p = sub.add_parser("run", help="run one simulated episode and print its metrics")
@@ -61,6 +62,9 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--jitter", type=float, default=0.0, help="extra uniform input latency [0, J] per message [s]")
     p.add_argument("--visual-delay", type=float, default=0.0, help="operator sees the world this late [s]")
     p.add_argument("--drift", type=float, default=0.0, help="paper's odometry drift [rad/s]")
+    p.add_argument("--drift-model", choices=DRIFT_MODELS, default=DRIFT_MODELS[0],
+                   help="how the odometry drifts: gyro-bias (dead reckoning with a biased gyro, default) "
+                        "or frame-rotation (the odometry frame rotates about the start)")
     p.add_argument("--yaw-bias", type=float, default=0.0, help="published code's drift: operator yaw-rate bias [rad/s]")
     p.add_argument("--seed", type=_seed, default=0, help="seed of every random stream (integer >= 0)")
     p.add_argument("--control-hz", type=float, default=20.0)
@@ -112,6 +116,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         jitter_s=args.jitter,
         visual_delay_s=args.visual_delay,
         drift_rad_per_s=args.drift,
+        drift_model=args.drift_model,
         yaw_bias_rad_per_s=args.yaw_bias,
     )
     rec = run_episode(args.scenario, args.controller, disturbance=dist, seed=args.seed, control_hz=args.control_hz,

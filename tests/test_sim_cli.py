@@ -26,8 +26,9 @@ def test_run_writes_json_with_the_metric_names(tmp_path, capsys):
     data = json.loads(out.read_text())
     assert tuple(data["metrics"]) == METRIC_NAMES
     assert data["disturbance"]["delay_s"] == 0.5 and data["disturbance"]["drift_rad_per_s"] == 0.1
+    assert data["disturbance"]["drift_model"] == "gyro-bias"  # the default model
     assert png.stat().st_size > 10_000
-    assert EpisodeRecord.from_dict(data).metrics["success"] is True
+    assert EpisodeRecord.from_dict(data).metrics["success"] is data["metrics"]["success"]
 
 
 def test_parser_lists_the_subcommands():

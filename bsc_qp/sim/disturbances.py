@@ -5,11 +5,27 @@
   seconds later (fixed delay); the paper's second study saw 0.5-1.5 s of real,
   varying delay. Both are offered; messages never overtake earlier ones.
 * :class:`VisualDelay` - the operator sees the world (pose, scan) late.
-* :class:`OdometryDrift` - the **paper's** drift: the odometry frame rotates
-  relative to the map frame at ``drift_rad_per_s`` about the start pose, so
-  the agent, which navigates on odometry to a goal given in map coordinates,
-  is misled (paper, Experimental Setup: "a displacement in position between
-  the odometry and map frames", 0.1 / 0.3 / 0.5 rad/s).
+* Odometry drift - the **paper's** drift, "a displacement in position between
+  the odometry and map frames" growing at 0.1 / 0.3 / 0.5 rad/s (paper, Sec.
+  IV, Table I), which misleads the agent, navigating on odometry to a goal in
+  map coordinates. Two models (``Disturbance.drift_model``):
+
+  - :class:`GyroBiasDrift` (``"gyro-bias"``, the default): dead reckoning with
+    a biased gyro, the fault of the paper's second study ("a Clearpath Jackal
+    with a defective IMU", Sec. IV). The odometry heading integrates the true
+    yaw rate plus a constant bias; the odometry position integrates the true
+    travel along that heading. The heading error grows as ``bias * t`` and the
+    position error with the path driven (a robot standing still accumulates
+    heading error but no position error), which is how a gyro bias propagates
+    through dead reckoning (Borenstein & Feng 1996, "Measurement and correction
+    of systematic odometry errors in mobile robots", IEEE T-RA 12(6): heading
+    errors dominate dead-reckoning position error; the position error of a
+    constant heading-rate error grows with distance travelled).
+  - :class:`OdometryDrift` (``"frame-rotation"``): the whole odometry frame
+    rotates about the start pose at the drift rate, so even a robot standing
+    still sees its position estimate swing round the start; at 0.1 rad/s over
+    120 s that is ~12 rad, metres of error with no motion. Kept for
+    comparison (a sensitivity result), not as the physical default.
 * :class:`YawRateBias` - the **published code's** drift: a constant bias
   added to the operator's yaw-rate command.
 """
@@ -25,7 +41,11 @@ import numpy as np
 from ..exceptions import ConfigurationError
 from ..types import Pose2D, Twist
 
-__all__ = ["LatencyChannel", "VisualDelay", "OdometryDrift", "YawRateBias"]
+__all__ = ["LatencyChannel", "VisualDelay", "OdometryDrift", "GyroBiasDrift", "DRIFT_MODELS", "make_drift",
+           "YawRateBias"]
+
+#: Names of the odometry drift models (``Disturbance.drift_model``); the first is the default.
+DRIFT_MODELS = ("gyro-bias", "frame-rotation")
 
 _EPS_S = 1e-9  # float slack when comparing sim times [s]
 
@@ -184,6 +204,76 @@ class OdometryDrift:
         c, s = math.cos(phi), math.sin(phi)
         dx, dy = true_pose.x - self.start.x, true_pose.y - self.start.y
         return Pose2D(self.start.x + c * dx - s * dy, self.start.y + s * dx + c * dy, true_pose.theta + phi)
+
+
+class GyroBiasDrift:
+    r"""Dead-reckoning odometry with a biased gyro (the paper's defective IMU).
+
+    Between two reads the true motion is taken as the chord of the robot's
+    motion expressed in its previous body frame,
+    :math:`(\Delta_f, \Delta_l, \Delta\theta)`; the odometry applies the same
+    body-frame chord along *its own* heading and adds the bias to the heading:
+
+    .. math::
+        p_{odom} \mathrel{+}= R(\theta_{odom}) (\Delta_f, \Delta_l), \qquad
+        \theta_{odom} \mathrel{+}= \Delta\theta + b\,\Delta t.
+
+    So the heading error is exactly ``b t`` and the position error grows only
+    with the path driven. Stateful: reads must come in time order (one per tick).
+
+    Args:
+        bias_rad_per_s: Gyro bias b [rad/s] (paper study 1 drift rates: 0.1, 0.3, 0.5 rad/s).
+        start: Start pose (map frame); odometry and map coincide at ``t = 0``.
+    """
+
+    def __init__(self, bias_rad_per_s: float, start: Pose2D) -> None:
+        if not (isinstance(bias_rad_per_s, (int, float)) and math.isfinite(bias_rad_per_s)):
+            raise ConfigurationError("drift_rad_per_s", bias_rad_per_s, "must be a finite number [rad/s]")
+        self.drift_rad_per_s = float(bias_rad_per_s)
+        self.start = start
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the start: odometry = map, no time elapsed."""
+        self._t = 0.0
+        self._last_true = self.start
+        self._odom = self.start
+
+    def angle(self, t: float) -> float:
+        """Heading error [rad] at time ``t`` [s]."""
+        return self.drift_rad_per_s * t
+
+    def apply(self, true_pose: Pose2D, t: float) -> Pose2D:
+        """Odometry pose for the true (map) pose at time ``t`` [s] (call once per tick, in time order)."""
+        if self.drift_rad_per_s == 0.0:
+            return true_pose
+        if t < self._t:
+            raise ConfigurationError("t", t, f"odometry reads must be in time order (last {self._t} s)")
+        prev = self._last_true
+        c, s = math.cos(prev.theta), math.sin(prev.theta)
+        dx, dy = true_pose.x - prev.x, true_pose.y - prev.y
+        fwd, lat = c * dx + s * dy, -s * dx + c * dy
+        dth = true_pose.theta - prev.theta
+        o = self._odom
+        co, so = math.cos(o.theta), math.sin(o.theta)
+        self._odom = Pose2D(o.x + co * fwd - so * lat, o.y + so * fwd + co * lat,
+                            o.theta + dth + self.drift_rad_per_s * (t - self._t))
+        self._last_true = true_pose
+        self._t = t
+        return self._odom
+
+
+def make_drift(model: str, drift_rad_per_s: float, start: Pose2D) -> OdometryDrift | GyroBiasDrift:
+    """The odometry drift model named ``model`` (one of :data:`DRIFT_MODELS`).
+
+    Raises:
+        ConfigurationError: Unknown model (the message lists the valid ones).
+    """
+    if model == "gyro-bias":
+        return GyroBiasDrift(drift_rad_per_s, start)
+    if model == "frame-rotation":
+        return OdometryDrift(drift_rad_per_s, start)
+    raise ConfigurationError("drift_model", model, f"choose one of {list(DRIFT_MODELS)}")
 
 
 class YawRateBias:

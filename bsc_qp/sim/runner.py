@@ -18,7 +18,7 @@ One control tick (default 20 Hz; physics at 100 Hz):
 Controllers (:func:`make_controller`): ``autonomy`` gets ``operator=None``
 (the simulated operator still runs on its own random stream, so ``op_*``
 series and ``operator_deviation`` say how far the agent was from what the
-operator would have done); ``manual`` runs no agent (``ag_*`` are NaN) and
+operator would have done); ``manual`` and ``operator-cbf`` run no agent (``ag_*`` are NaN); ``manual``
 brakes while no operator command has arrived yet (the first ``delay_s``).
 
 Success: the scenario's finish rule (goal radius or marker line, true pose)
@@ -49,7 +49,7 @@ import numpy as np
 from ..exceptions import ConfigurationError
 from ..kinematics import RobotModel
 from ..types import Twist
-from .disturbances import LatencyChannel, OdometryDrift, VisualDelay, YawRateBias
+from .disturbances import DRIFT_MODELS, LatencyChannel, VisualDelay, YawRateBias, make_drift
 from .frame import TickFrame
 from .geometry import segments_cross
 from .metrics import compute_metrics
@@ -67,7 +67,9 @@ __all__ = [
     "run_episode",
 ]
 
-CONTROLLERS = ("qp", "linear", "linear-angular", "manual", "autonomy")
+CONTROLLERS = ("qp", "linear", "linear-angular", "linear-stop", "operator-cbf", "manual", "autonomy")
+#: Controllers that never use the agent (the simulator does not run it for them).
+NO_AGENT = ("manual", "operator-cbf")
 SERIES_NAMES = (
     "t", "x", "y", "theta", "odom_x", "odom_y", "odom_theta", "op_v", "op_w", "op_sent_v", "op_sent_w",
     "ag_v", "ag_w", "cmd_v", "cmd_w", "alpha", "fallback", "n_active", "obstacle_active", "clearance_m",
@@ -87,8 +89,11 @@ class Disturbance:
         jitter_s: Extra uniform ``[0, jitter_s]`` input latency per message [s], order kept.
         visual_delay_s: The operator sees the world this late [s].
         visual_delay_range_s: Per-frame uniform visual latency (min, max) [s].
-        drift_rad_per_s: Paper's odometry drift: odom frame rotates vs the map [rad/s].
+        drift_rad_per_s: Paper's odometry drift rate [rad/s] (the odometry heading error grows at this rate).
         yaw_bias_rad_per_s: Published code's drift: bias added to the operator's yaw rate [rad/s].
+        drift_model: How the odometry drifts (:data:`~bsc_qp.sim.disturbances.DRIFT_MODELS`):
+            ``"gyro-bias"`` (default; dead reckoning with a biased gyro, the paper's defective IMU)
+            or ``"frame-rotation"`` (the odometry frame rotates about the start).
     """
 
     delay_s: float = 0.0
@@ -98,8 +103,11 @@ class Disturbance:
     visual_delay_range_s: tuple[float, float] | None = None
     drift_rad_per_s: float = 0.0
     yaw_bias_rad_per_s: float = 0.0
+    drift_model: str = DRIFT_MODELS[0]
 
     def __post_init__(self) -> None:
+        if self.drift_model not in DRIFT_MODELS:
+            raise ConfigurationError("drift_model", self.drift_model, f"choose one of {list(DRIFT_MODELS)}")
         for name in ("delay_s", "jitter_s", "visual_delay_s"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
@@ -254,6 +262,9 @@ def make_controller(name: str, robot: RobotModel) -> Any:
     * ``qp``: ``BlendedQPController(robot, alpha=EnesBookAlpha())``
     * ``linear``: ``LinearBlendController(robot, alpha=EnesBookAlpha())`` (paper: all task components)
     * ``linear-angular``: ``LinearBlendController(..., variant="angular")`` (published code: yaw only)
+    * ``linear-stop``: ``CollisionMonitorBlend(robot, alpha=EnesBookAlpha())``: the linear blend behind
+      a Nav2-style collision monitor (:mod:`bsc_qp.baselines`)
+    * ``operator-cbf``: ``OperatorCBFFilter(robot)``: the operator alone through the QP's barrier and limits
     * ``manual``: operator straight through, clipped (``ConstantAlpha(0.0)``; brakes without input)
     * ``autonomy``: agent only (``ConstantAlpha(1.0)``)
 
@@ -266,6 +277,14 @@ def make_controller(name: str, robot: RobotModel) -> Any:
         from ..blend_qp import BlendedQPController
 
         return BlendedQPController(robot, alpha=EnesBookAlpha())
+    if name == "linear-stop":
+        from ..baselines import CollisionMonitorBlend
+
+        return CollisionMonitorBlend(robot, alpha=EnesBookAlpha())
+    if name == "operator-cbf":
+        from ..baselines import OperatorCBFFilter
+
+        return OperatorCBFFilter(robot)
     from ..linear_blend import LinearBlendController
 
     if name == "linear":
@@ -279,10 +298,11 @@ def make_controller(name: str, robot: RobotModel) -> Any:
     raise ConfigurationError("controller", name, f"choose one of {list(CONTROLLERS)}")
 
 
-def _make_agent(robot: RobotModel) -> Any:
-    from .autonomy import DWAAgent
+def _make_agent(robot: RobotModel, dt_s: float) -> Any:
+    """The DWA agent, planning with the control period it is called at (``dt_s`` [s])."""
+    from .autonomy import DWAAgent, DWAConfig
 
-    return DWAAgent(robot)
+    return DWAAgent(robot, DWAConfig(dt=dt_s))
 
 
 def _make_operator(
@@ -383,7 +403,7 @@ def run_episode(
     layout = build_layout(scen, rng_layout)
     world = World(layout, robot, scen.start)
     laser = LaserScanner(world, scanner)
-    odometry = Odometry(OdometryDrift(disturbance.drift_rad_per_s, scen.start))
+    odometry = Odometry(make_drift(disturbance.drift_model, disturbance.drift_rad_per_s, scen.start))
     latency = LatencyChannel(disturbance.delay_s, disturbance.delay_range_s, disturbance.jitter_s, rng_lat)
     visual = VisualDelay(disturbance.visual_delay_s, disturbance.visual_delay_range_s, rng_vis)
     bias = YawRateBias(disturbance.yaw_bias_rad_per_s)
@@ -391,8 +411,8 @@ def run_episode(
         operator = _operator_params_cls()()
     human = _make_operator(operator, robot, scen.route, rng_op, disturbance, dt)
     human.reset()
-    use_agent = controller != "manual"
-    agent = _make_agent(robot) if use_agent else None
+    use_agent = controller not in NO_AGENT
+    agent = _make_agent(robot, dt) if use_agent else None
     if agent is not None:
         agent.reset()
     ctrl = make_controller(controller, robot)

@@ -30,7 +30,7 @@ import pymunk
 
 from ..exceptions import ConfigurationError
 from ..types import Pose2D
-from .disturbances import OdometryDrift
+from .disturbances import GyroBiasDrift, OdometryDrift
 from .world import World
 
 __all__ = ["ScannerConfig", "LaserScanner", "Odometry"]
@@ -167,13 +167,14 @@ class LaserScanner:
 
 
 class Odometry:
-    """Wheel odometry: the true pose seen through the paper's rotating-frame drift.
+    """Odometry: the true pose seen through a drift model.
 
     Args:
-        drift: The drift model (``OdometryDrift(0.0, start)`` for perfect odometry).
+        drift: The drift model (:class:`~bsc_qp.sim.disturbances.GyroBiasDrift` or
+            :class:`~bsc_qp.sim.disturbances.OdometryDrift`; rate 0 for perfect odometry).
     """
 
-    def __init__(self, drift: OdometryDrift) -> None:
+    def __init__(self, drift: OdometryDrift | GyroBiasDrift) -> None:
         self.drift = drift
 
     def read(self, true_pose: Pose2D, t: float) -> Pose2D:
