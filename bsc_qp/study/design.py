@@ -206,13 +206,34 @@ def _plan(
     operators_params: Sequence[Any],
 ) -> list[RunSpec]:
     specs: list[RunSpec] = []
+    effects = _session_effects(operators_params, seed)
     for op, (scenario, params) in enumerate(zip(scenarios, operators_params, strict=True)):
         order = _session_order(study, seed, op, len(conditions))
         for cond, position in zip(conditions, order, strict=True):
             run_seed = derive_seed(study, seed, op, cond.name)
+            run_params = _run_operator(params, effects[op], position, len(conditions), run_seed)
             for ctrl in expand_controllers(cond, controllers):
-                specs.append(RunSpec(study, op, scenario, cond, ctrl, run_seed, position, params))
+                specs.append(RunSpec(study, op, scenario, cond, ctrl, run_seed, position, run_params))
     return specs
+
+
+def _session_effects(operators_params: Sequence[Any], seed: int) -> list[Any]:
+    """Learning, fatigue and run-to-run variability per operator (:mod:`bsc_qp.sim.population`);
+    None for stand-in operators that are not ``OperatorParams`` (test fakes)."""
+    from bsc_qp.sim.operators import OperatorParams  # lazy: study -> sim dependency
+    from bsc_qp.sim.population import sample_session_effects
+
+    effects = sample_session_effects(len(operators_params), seed)
+    return [e if isinstance(p, OperatorParams) else None for p, e in zip(operators_params, effects, strict=True)]
+
+
+def _run_operator(params: Any, effects: Any, position: int, n_runs: int, run_seed: int) -> Any:
+    """The operator's traits on the run at 1-based session ``position`` (same for every controller)."""
+    if effects is None:
+        return params
+    from bsc_qp.sim.population import session_operator
+
+    return session_operator(params, effects, position - 1, n_runs, run_seed)
 
 
 def _default_operators(n: int, seed: int) -> list[Any]:
