@@ -105,9 +105,9 @@ def test_follows_route_through_l_corridor() -> None:
     out = drive(TURTLEBOT, pts, (3.0, 3.5), route=route, agent=agent)
     assert out["reached"]
     assert out["min_clear"] > TURTLEBOT.radius
-    assert agent._wp_index == 1
+    assert agent.route.index == 1
     agent.reset()
-    assert agent._wp_index == 0 and agent.recoveries == 0
+    assert agent.route.index == 0 and agent.recoveries == 0
 
 
 def test_no_obstacles_drives_straight_and_stops_at_goal() -> None:
