@@ -77,17 +77,10 @@ def test_drift_models_differ_in_an_episode_and_record_their_name() -> None:
         assert rec.metrics["robot_at_fault_collisions"] == 0
 
 
-def test_agent_plans_with_the_control_period(monkeypatch: pytest.MonkeyPatch) -> None:
-    from bsc_qp.sim import autonomy
+def test_agent_plans_with_the_control_period() -> None:
+    from bsc_qp.sim import Episode
 
-    seen = []
-    real = autonomy.DWAAgent
-
-    class Spy(real):  # type: ignore[misc, valid-type]
-        def __init__(self, robot, config=autonomy.DWAConfig()):  # noqa: B008
-            seen.append(config.dt)
-            super().__init__(robot, config)
-
-    monkeypatch.setattr(autonomy, "DWAAgent", Spy)
-    run_episode("doorway", "qp", seed=0, control_hz=10.0, physics_hz=100.0, record_series=False)
-    assert seen == [pytest.approx(0.1)]
+    ep = Episode("doorway", "qp", seed=0, control_hz=10.0, physics_hz=100.0, record_series=False)
+    assert ep.agent is not None and ep.agent.config.dt == pytest.approx(0.1)
+    ep.tick()
+    assert ep.k == 1 and ep.end_t == pytest.approx(0.1)

@@ -241,7 +241,7 @@ def test_forward_model_predicts_the_effect_of_sent_commands() -> None:
     op = SimulatedOperator(params, TURTLEBOT, L_ROUTE, np.random.default_rng(0), perceived_latency_s=1.0)
     seen = Pose2D(0.0, 0.0, 0.0)
     sent = [op.command(k * DT, seen, np.zeros((0, 2))) for k in range(40)]  # view frozen: robot "not moving"
-    pred, _ = op._predict(40 * DT, seen)
+    pred, _ = op.model.predict(40 * DT, seen)
     expect = seen
     for c in sent[-int(1.0 / DT) :]:
         expect = TURTLEBOT.integrate(expect, c, DT)

@@ -6,28 +6,41 @@ Main entry points (needs the ``sim`` extra: pymunk, matplotlib)::
     rec = run_episode("doorway", "qp", disturbance=Disturbance(delay_s=1.0, drift_rad_per_s=0.3), seed=0)
     rec.metrics["success"], rec.metrics["time_s"]
 
-Modules: :mod:`~bsc_qp.sim.scenarios` (declarative JSON scenarios),
+Rooms: :mod:`~bsc_qp.sim.scenarios` (declarative JSON scenarios),
 :mod:`~bsc_qp.sim.world` (pymunk physics, contacts), :mod:`~bsc_qp.sim.sensors`
 (laser scanner, odometry), :mod:`~bsc_qp.sim.disturbances` (latency, visual
-delay, drift), :mod:`~bsc_qp.sim.people`, :mod:`~bsc_qp.sim.autonomy` (DWA
-agent), :mod:`~bsc_qp.sim.operators` (simulated humans),
-:mod:`~bsc_qp.sim.runner`, :mod:`~bsc_qp.sim.metrics`, :mod:`~bsc_qp.sim.plotting`.
+delay, drift), :mod:`~bsc_qp.sim.people`, :mod:`~bsc_qp.sim.agent` (DWA agent
+package), :mod:`~bsc_qp.sim.operators` (simulated humans package),
+:mod:`~bsc_qp.sim.episode` (one episode, tick by tick), :mod:`~bsc_qp.sim.recorder`
+(per-tick series), :mod:`~bsc_qp.sim.record` (the record and its JSON),
+:mod:`~bsc_qp.sim.controllers`, :mod:`~bsc_qp.sim.runner` (:func:`run_episode`),
+:mod:`~bsc_qp.sim.metrics`, :mod:`~bsc_qp.sim.plotting`, :mod:`~bsc_qp.sim.files`
+(the atomic writer), :mod:`~bsc_qp.sim.checks` (the parameter checker).
 """
 
+from .controllers import CONTROLLERS, make_controller
+from .disturbances import Disturbance
+from .episode import Episode
 from .metrics import METRIC_NAMES
-from .runner import CONTROLLERS, Disturbance, EpisodeRecord, make_controller, run_episode
+from .operators import OperatorParams, SimulatedOperator, sample_operators
+from .record import EpisodeRecord
+from .runner import run_episode
 from .scenarios import Scenario, ScenarioError, build_layout, list_scenarios, load_scenario
 
 __all__ = [
     "CONTROLLERS",
     "METRIC_NAMES",
     "Disturbance",
+    "Episode",
     "EpisodeRecord",
+    "OperatorParams",
     "Scenario",
     "ScenarioError",
+    "SimulatedOperator",
     "build_layout",
     "list_scenarios",
     "load_scenario",
     "make_controller",
     "run_episode",
+    "sample_operators",
 ]

@@ -28,20 +28,25 @@
     comparison (a sensitivity result), not as the physical default.
 * :class:`YawRateBias` - the **published code's** drift: a constant bias
   added to the operator's yaw-rate command.
+
+:class:`Disturbance` names the faults of one episode (what the episode builds these from).
 """
 
 from __future__ import annotations
 
 import math
 from collections import deque
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from ..exceptions import ConfigurationError
 from ..types import Pose2D, Twist
+from .checks import number
 
-__all__ = ["LatencyChannel", "VisualDelay", "OdometryDrift", "GyroBiasDrift", "DRIFT_MODELS", "make_drift",
+__all__ = ["Disturbance", "LatencyChannel", "VisualDelay", "OdometryDrift", "GyroBiasDrift", "DRIFT_MODELS",
+           "make_drift",
            "YawRateBias"]
 
 #: Names of the odometry drift models (``Disturbance.drift_model``); the first is the default.
@@ -293,3 +298,49 @@ class YawRateBias:
         if self.yaw_bias_rad_per_s == 0.0:
             return command
         return Twist(command.v, command.w + self.yaw_bias_rad_per_s, command.vy)
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """The faults injected into an episode.
+
+    Attributes:
+        delay_s: Fixed operator input latency [s] (published code: re-publish after ``delay_time``).
+        delay_range_s: Per-message uniform input latency (min, max) [s], order kept (paper study 2: 0.5-1.5 s).
+        jitter_s: Extra uniform ``[0, jitter_s]`` input latency per message [s], order kept.
+        visual_delay_s: The operator sees the world this late [s].
+        visual_delay_range_s: Per-frame uniform visual latency (min, max) [s].
+        drift_rad_per_s: Paper's odometry drift rate [rad/s] (the odometry heading error grows at this rate).
+        yaw_bias_rad_per_s: Published code's drift: bias added to the operator's yaw rate [rad/s].
+        drift_model: How the odometry drifts (:data:`DRIFT_MODELS`):
+            ``"gyro-bias"`` (default; dead reckoning with a biased gyro, the paper's defective IMU)
+            or ``"frame-rotation"`` (the odometry frame rotates about the start).
+    """
+
+    delay_s: float = 0.0
+    delay_range_s: tuple[float, float] | None = None
+    jitter_s: float = 0.0
+    visual_delay_s: float = 0.0
+    visual_delay_range_s: tuple[float, float] | None = None
+    drift_rad_per_s: float = 0.0
+    yaw_bias_rad_per_s: float = 0.0
+    drift_model: str = DRIFT_MODELS[0]
+
+    def __post_init__(self) -> None:
+        if self.drift_model not in DRIFT_MODELS:
+            raise ConfigurationError("drift_model", self.drift_model, f"choose one of {list(DRIFT_MODELS)}")
+        for name in ("delay_s", "jitter_s", "visual_delay_s"):
+            number(name, getattr(self, name), minimum=0.0, unit="s")
+        for name in ("delay_range_s", "visual_delay_range_s"):
+            r = getattr(self, name)
+            if r is not None:
+                if len(r) != 2 or not all(math.isfinite(x) for x in r) or not (0 <= r[0] <= r[1]):
+                    raise ConfigurationError(name, r, "expected (min, max) with 0 <= min <= max [s]")
+                object.__setattr__(self, name, (float(r[0]), float(r[1])))
+        for name in ("drift_rad_per_s", "yaw_bias_rad_per_s"):
+            number(name, getattr(self, name), unit="rad/s")
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Disturbance:
+        """Inverse of ``dataclasses.asdict`` (lists become tuples)."""
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})

@@ -231,15 +231,10 @@ def append_row(csv_path: str | os.PathLike[str], row: Mapping[str, Any]) -> None
 
 
 def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file and :func:`os.replace`."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    """Write ``data`` to ``path`` atomically, creating its folder (the simulator's one atomic writer)."""
+    from ..sim.files import write_bytes_atomic as write
+
+    write(path, data, make_parents=True)
 
 
 def write_json_atomic(path: str | os.PathLike[str], obj: Any) -> None:

@@ -1,0 +1,235 @@
+"""One simulated episode as an object: set up once, then :meth:`Episode.tick` until :attr:`Episode.finished`.
+
+One control tick (default 20 Hz; physics at 100 Hz):
+
+1. the world gives the true pose; the scanner gives obstacle points in the
+   robot frame; odometry gives the drifted pose (paper's drift);
+2. the operator sees the visually delayed true pose and scan; its command
+   (plus the published code's yaw-rate bias, if set) goes into the latency
+   channel; the controller gets the latest *delivered* command and its age
+   since arrival (watchdog);
+3. the DWA agent plans on the odometry pose toward the goal and along the
+   route, both given in **map** coordinates but read as odometry - that is
+   the drift's effect;
+4. ``controller.step(pose=odom, operator, autonomy, goal, obstacles=scan, dt)``
+   gives the command, which the world's low-level controller tracks for the
+   next ``physics_hz / control_hz`` physics steps; then the finish rule is
+   checked on the true pose.
+
+Random streams (all from ``numpy.random.SeedSequence(seed)``): layout, scanner
+noise, operator, input latency, visual latency - independent, so every
+controller sees the same layout, people and operator noise for a seed.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from ..exceptions import ConfigurationError
+from .agent import DWAAgent, DWAConfig
+from .checks import number
+from .controllers import CONTROLLERS, NO_AGENT, make_controller
+from .disturbances import Disturbance, LatencyChannel, VisualDelay, YawRateBias, make_drift
+from .frame import TickFrame
+from .geometry import segments_cross
+from .metrics import compute_metrics
+from .operators import OperatorParams
+from .operators.latency import make_operator
+from .record import EpisodeRecord
+from .recorder import SeriesRecorder, Tick
+from .scenarios import Scenario, build_layout, load_scenario
+from .sensors import LaserScanner, Odometry, ScannerConfig
+from .world import World
+
+__all__ = ["Episode", "PROFILE_STAGES"]
+
+#: Stages of :attr:`Episode.profile` (wall time [s] per stage).
+PROFILE_STAGES = ("physics", "scanner", "dwa", "operator", "controller", "other")
+
+
+class Episode:
+    """A running episode (arguments as :func:`~bsc_qp.sim.runner.run_episode`).
+
+    Attributes:
+        scenario: The loaded scenario.
+        world: The physics world.
+        n_ticks: Ticks until the time limit.
+        k: Ticks done so far.
+        success: The finish rule was met.
+        end_t: Simulated time at the end of the last tick [s].
+        profile: Wall time [s] per stage (keys :data:`PROFILE_STAGES`).
+    """
+
+    def __init__(
+        self,
+        scenario: str | Scenario,
+        controller: str,
+        *,
+        operator: OperatorParams | None = None,
+        disturbance: Disturbance = Disturbance(),  # noqa: B008 - frozen, immutable default
+        seed: int = 0,
+        control_hz: float = 20.0,
+        physics_hz: float = 100.0,
+        record_series: bool = True,
+        scanner: ScannerConfig | None = None,
+        observers: Sequence[Callable[[TickFrame], None]] = (),
+    ) -> None:
+        if controller not in CONTROLLERS:
+            raise ConfigurationError("controller", controller, f"choose one of {list(CONTROLLERS)}")
+        number("control_hz", control_hz, minimum=0.0, strict=True, unit="Hz")
+        number("physics_hz", physics_hz, minimum=0.0, strict=True, unit="Hz")
+        substeps = physics_hz / control_hz
+        if abs(substeps - round(substeps)) > 1e-9 or round(substeps) < 1:
+            requirement = f"must be an integer multiple of control_hz={control_hz}"
+            raise ConfigurationError("physics_hz", physics_hz, requirement)
+        self.substeps = int(round(substeps))
+        self.scenario = scen = load_scenario(scenario)
+        self.controller_name = controller
+        self.seed = int(seed)
+        self.disturbance = disturbance
+        self.robot = robot = scen.robot_model()
+        self.dt = dt = 1.0 / control_hz
+        self.n_ticks = int(math.ceil(scen.time_limit_s * control_hz - 1e-9))
+
+        ss = np.random.SeedSequence(seed)
+        rng_layout, self._rng_scan, rng_op, rng_lat, rng_vis = (np.random.default_rng(s) for s in ss.spawn(5))
+        self.layout = build_layout(scen, rng_layout)
+        self.world = world = World(self.layout, robot, scen.start)
+        self.laser = LaserScanner(world, scanner)
+        self.odometry = Odometry(make_drift(disturbance.drift_model, disturbance.drift_rad_per_s, scen.start))
+        self.latency = LatencyChannel(disturbance.delay_s, disturbance.delay_range_s, disturbance.jitter_s, rng_lat)
+        self.visual = VisualDelay(disturbance.visual_delay_s, disturbance.visual_delay_range_s, rng_vis)
+        self.bias = YawRateBias(disturbance.yaw_bias_rad_per_s)
+        self.operator_params = operator if operator is not None else OperatorParams()
+        self.human = make_operator(self.operator_params, robot, scen.route, rng_op, disturbance, dt)
+        self.human.reset()
+        # the agent plans with the control period it is called at
+        self.agent = DWAAgent(robot, DWAConfig(dt=dt)) if controller not in NO_AGENT else None
+        if self.agent is not None:
+            self.agent.reset()
+        self.ctrl = make_controller(controller, robot)
+        self.ctrl.reset()
+        self.goal = (float(scen.goal[0]), float(scen.goal[1]))  # map coordinates, read as odometry by the robot
+        self.route = tuple((float(x), float(y)) for x, y in scen.route)
+        line = scen.finish.line
+        self._line = None if line is None else (np.asarray(line[0]), np.asarray(line[1]))
+        self.observers = tuple(observers)
+        self.recorder = SeriesRecorder(len(world.people), record_series)
+        self.profile = dict.fromkeys(PROFILE_STAGES, 0.0)
+        self.min_clearance_m = world.clearance()
+        self.k = 0
+        self.success = False
+        self.end_t = 0.0
+        self._prev_xy = (scen.start.x, scen.start.y)
+        self._wall_t0 = time.perf_counter()
+
+    @property
+    def finished(self) -> bool:
+        """True once the finish rule was met or the time limit reached."""
+        return self.success or self.k >= self.n_ticks
+
+    def tick(self) -> Tick:
+        """Run one control tick (sense, operator, agent, controller, physics, finish rule) and record it."""
+        clock = time.perf_counter
+        k, dt, world = self.k, self.dt, self.world
+        t = k * dt
+        t0 = clock()
+        true_pose = world.robot_pose()
+        ranges = self.laser.ranges(true_pose, self._rng_scan)
+        scan = self.laser.points_from_ranges(ranges)
+        t1 = clock()
+        odom = self.odometry.read(true_pose, t)
+        self.visual.push(t, (true_pose, scan))
+        seen_pose, seen_scan = self.visual.view(t)
+        t2 = clock()
+        op_sent = self.bias.apply(self.human.command(t, seen_pose, seen_scan))
+        self.latency.send(t, op_sent)
+        got = self.latency.receive(t)
+        t3 = clock()
+        true_twist = world.robot_twist()
+        ag = self.agent.plan(odom, self.goal, scan, true_twist, self.route) if self.agent is not None else None
+        t4 = clock()
+        op_cmd, op_age = (None, 0.0) if got is None else (got[0], max(0.0, t - got[1]))
+        res = self.ctrl.step(
+            pose=odom,
+            operator=None if self.controller_name == "autonomy" else op_cmd,
+            autonomy=ag,
+            goal=self.goal,
+            obstacles=scan,
+            dt=dt,
+            operator_age_s=op_age,
+        )
+        t5 = clock()
+        if self.observers:
+            frame = TickFrame(
+                k=k, t=t, dt=dt, true_pose=true_pose, true_twist=true_twist, odom_pose=odom,
+                scan_angles_rad=self.laser.angles_rad, scan_ranges_m=ranges,
+                scan_max_range_m=self.laser.config.max_range_m, scan_points=scan, operator_sent=op_sent,
+                operator_received=op_cmd, operator_age_s=op_age, agent=ag, result=res,
+                people_xy=world.people_positions(), people_velocity=world.people_velocities(),
+                people_radius_m=world.people_radius_m,
+            )
+            for observe in self.observers:
+                observe(frame)
+        world.set_command(res.command)
+        clear_tick = world.advance(dt, self.substeps)
+        t6 = clock()
+        self.min_clearance_m = min(self.min_clearance_m, clear_tick)
+        p = world.robot_body.position
+        xy = (float(p.x), float(p.y))
+        done = self._reached(xy)
+        self._prev_xy = xy
+        self.end_t = (k + 1) * dt
+        tick = Tick(k, t, true_pose, odom, op_sent, op_cmd, ag, res, clear_tick, done)
+        self.recorder.record(tick, lambda: [(pb.position.x, pb.position.y) for pb in world.people_bodies])
+        t7 = clock()
+        prof = self.profile
+        prof["scanner"] += t1 - t0
+        prof["operator"] += t3 - t2
+        prof["dwa"] += t4 - t3
+        prof["controller"] += t5 - t4
+        prof["physics"] += t6 - t5
+        prof["other"] += (t2 - t1) + (t7 - t6)
+        self.k = k + 1
+        self.success = done
+        return tick
+
+    def _reached(self, xy: tuple[float, float]) -> bool:
+        """The scenario's finish rule on the true position after this tick's physics."""
+        if self.scenario.finish.kind == "line" and self._line is not None:
+            return bool(segments_cross(np.asarray(self._prev_xy), np.asarray(xy), self._line[0], self._line[1]))
+        return math.hypot(xy[0] - self.goal[0], xy[1] - self.goal[1]) <= self.scenario.goal_radius_m
+
+    def record(self) -> EpisodeRecord:
+        """The episode's record so far (metrics over the ticks run)."""
+        rec = self.recorder
+        series = rec.series()
+        events = [e.to_dict() for e in self.world.collision_events]
+        robot = self.robot
+        metrics = compute_metrics(
+            series, events, success=self.success, time_s=self.end_t, max_linear=robot.max_linear,
+            max_angular=robot.max_angular, min_clearance_m=self.min_clearance_m,
+        )
+        timing: dict[str, Any] = {"wall_s": time.perf_counter() - self._wall_t0}
+        if rec.detail:
+            timing["solve_time_s"] = np.asarray(rec.solve_times, dtype=float)
+        return EpisodeRecord(
+            scenario=self.scenario.name,
+            controller=self.controller_name,
+            seed=self.seed,
+            disturbance=self.disturbance,
+            operator=self.operator_params,
+            metrics=metrics,
+            series=series if rec.detail else {},
+            geometry=self.layout.geometry_dict(),
+            people_paths=rec.people_paths(),
+            collision_events=events,
+            active=rec.active,
+            status=rec.status,
+            timing=timing,
+        )

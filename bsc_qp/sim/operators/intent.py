@@ -1,0 +1,150 @@
+"""What the operator wants to send from one percept: steer along the route, slow and swerve near obstacles.
+
+* **Route.** Pure pursuit toward the carrot (:mod:`.pursuit`): :math:`w = g\\,v\\,\\kappa`
+  with the over/under-steer gain :math:`g`; a carrot far off to the side or behind
+  makes it turn on the spot first. It slows down over the last
+  ``arrival_slowdown_m`` and stops within ``goal_tolerance_m`` of the final waypoint.
+* **Obstacles.** Points ahead closer than ``slowdown_distance_m`` (clearance
+  beyond the footprint) scale its speed down linearly, to zero at
+  ``stop_distance_m``, and make it steer away from the side whose nearest point
+  is more urgent (closer and more in front; walls alongside do not push, so a
+  corridor centres the robot). When blocked it turns on the spot, toward the
+  route if that lies to a side, else toward the freer side; closer than half the
+  stop distance it backs off slowly.
+* **Latency** (``latency_s`` > 0): caution on speed and steering, and move and
+  wait (stop turning once the rotation sent but not yet seen covers
+  ``wait_fraction`` of the heading error it sees).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ...kinematics import RobotModel
+from ...types import Pose2D
+from .params import OperatorParams
+from .pursuit import RoutePursuit
+
+__all__ = ["Intent"]
+
+
+class Intent:
+    """The intended (v [m/s], w [rad/s]) for one percept.
+
+    Args:
+        params: Operator traits.
+        robot: Robot model (limits, footprint radius).
+        pursuit: Route progress and carrot.
+        latency_s: Perceived latency L [s] (0 = no adaptation).
+
+    Attributes:
+        arrived: True once the operator has stopped at the final waypoint.
+    """
+
+    def __init__(self, params: OperatorParams, robot: RobotModel, pursuit: RoutePursuit, latency_s: float) -> None:
+        self.params = params
+        self.robot = robot
+        self.pursuit = pursuit
+        self.latency_s = latency_s
+        self.arrived = False
+
+    def __call__(
+        self, pose: Pose2D, pts: np.ndarray, seen_pose: Pose2D | None = None, unseen_rad: float = 0.0
+    ) -> tuple[float, float]:
+        """What the operator wants to send, from one percept: (v [m/s], w [rad/s]).
+
+        Args:
+            pose: Pose it steers from (seen, or predicted by the forward model), map frame.
+            pts: Scan points in the frame of ``pose`` [m].
+            seen_pose: The pose it actually sees (None: ``pose``, no latency adaptation).
+            unseen_rad: Rotation it sent that the view does not show yet [rad] (move and wait).
+        """
+        p = self.params
+        lat = self.latency_s if seen_pose is not None else 0.0
+        steer_scale = 1.0 / (1.0 + p.caution_steer_per_s * lat)
+        robot = self.robot
+        route = self.pursuit.waypoints
+        end = route[-1]
+        d_end = math.hypot(end[0] - pose.x, end[1] - pose.y)
+        i, s = self.pursuit.progress(pose.x, pose.y)
+        on_last = i >= len(route) - 2
+        if d_end < p.goal_tolerance_m or (self.arrived and d_end < 2.0 * p.goal_tolerance_m):
+            self.arrived = True
+            return 0.0, 0.0
+        self.arrived = False
+        cx, cy = self.pursuit.carrot(i, s)
+        xl, yl = (float(v) for v in pose.to_local(np.array((cx, cy)))[0])
+        ell2 = xl * xl + yl * yl
+        heading_err = math.atan2(yl, xl)
+        turn_rate = p.max_turn_rate_fraction * robot.max_angular
+        v = min(p.cruise_speed_m_per_s, robot.max_linear)
+        if lat > 0.0:
+            turn_rate *= steer_scale
+            v /= 1.0 + p.caution_speed_per_s * lat
+        if on_last or d_end < p.arrival_slowdown_m:
+            v *= min(1.0, max(0.25, d_end / p.arrival_slowdown_m))
+        waiting = False
+        if seen_pose is not None and p.wait_fraction > 0.0:
+            # move and wait: enough rotation is on its way to close the heading error it sees
+            ex, ey = seen_pose.to_local(np.array((cx, cy)))[0]
+            seen_err = math.atan2(ey, ex)
+            waiting = unseen_rad * heading_err > 0.0 and abs(unseen_rad) >= p.wait_fraction * abs(seen_err)
+        if abs(heading_err) > p.turn_in_place_rad:
+            v = 0.0
+            w = 0.0 if waiting else math.copysign(turn_rate, heading_err)
+        else:
+            kappa = 2.0 * yl / max(ell2, 1e-6)
+            w = p.steering_gain * steer_scale * v * kappa
+            w = min(max(w, -robot.max_angular), robot.max_angular)
+        if len(pts):
+            v, w = self._avoid(v, w, pts, heading_err, turn_rate, steer_scale, waiting)
+        return v, w
+
+    def _avoid(self, v: float, w: float, pts: np.ndarray, heading_err: float, turn_rate: float, steer_scale: float,
+               waiting: bool) -> tuple[float, float]:
+        """Obstacles close ahead: slow down, and steer away from the more urgent side."""
+        p = self.params
+        robot = self.robot
+        fin = np.isfinite(pts).all(axis=1)
+        ahead = pts[fin & (pts[:, 0] > 0.0)]
+        if len(ahead):
+            ahead = ahead[np.abs(ahead[:, 1]) < robot.radius + p.slowdown_distance_m]
+        if not len(ahead):
+            return v, w
+        rng_m = np.hypot(ahead[:, 0], ahead[:, 1])
+        clear = rng_m - robot.radius
+        # urgency: 1 at contact, 0 at the slowdown distance, times cos(bearing) so that walls
+        # alongside do not push (a corridor centres the robot instead of bouncing it)
+        urgency = np.clip(1.0 - clear / p.slowdown_distance_m, 0.0, 1.0) * ahead[:, 0] / np.maximum(rng_m, 1e-9)
+        left = ahead[:, 1] > 0.0
+        u_left = float(urgency[left].max()) if left.any() else 0.0
+        u_right = float(urgency[~left].max()) if (~left).any() else 0.0
+        # speed scaling only for points in the swept corridor (footprint + 5 cm): gap ahead of the
+        # footprint's front edge at that lateral offset
+        half_w = robot.radius + 0.05
+        corridor = np.abs(ahead[:, 1]) < half_w
+        f = 1.0
+        front = math.inf
+        if corridor.any():
+            a = ahead[corridor]
+            front = float(np.min(a[:, 0] - np.sqrt(np.maximum(half_w * half_w - a[:, 1] ** 2, 0.0))))
+            f = min(1.0, max(0.0, (front - p.stop_distance_m) / (p.slowdown_distance_m - p.stop_distance_m)))
+            v *= f
+        if f < 0.2:
+            # blocked ahead: turn on the spot toward the route if it is off to a side (slowing the turn
+            # as the heading comes round), else toward the freer side
+            if abs(heading_err) > 0.3:
+                w = math.copysign(min(turn_rate, (0.3 + 1.5 * abs(heading_err)) * steer_scale), heading_err)
+                w = 0.0 if waiting else w
+            else:
+                side = u_right - u_left
+                if abs(side) < 0.05:
+                    side = heading_err if heading_err != 0.0 else 1.0
+                w = math.copysign(0.5 * turn_rate, side)
+        else:
+            w += p.avoid_gain * turn_rate * (u_right - u_left)
+        if front < 0.5 * p.stop_distance_m:
+            v = -min(0.15, 0.2 * robot.max_linear)  # too close: back off a little
+        return v, w
