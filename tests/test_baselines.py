@@ -130,3 +130,27 @@ def test_collision_monitor_blend_rejects_a_bad_config() -> None:
         MonitorConfig(slowdown_ratio=1.5)
     with pytest.raises(ConfigurationError, match="monitor"):
         CollisionMonitorBlend(TB, monitor="nav2")  # type: ignore[arg-type]
+
+
+def test_control_benchmark_paired_table_on_a_tiny_grid(tmp_path) -> None:
+    """The benchmark runs qp against every baseline, pairs by (cell, seed), and Holm-corrects."""
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "bench_control.py"
+    spec = importlib.util.spec_from_file_location("bench_control", path)
+    mod = importlib.util.module_from_spec(spec)
+    assert spec.loader is not None
+    spec.loader.exec_module(mod)
+    code = mod.main(["--seeds", "1", "--scenarios", "doorway", "--delays", "0", "--drifts", "0,0.3",
+                     "--drift-models", "gyro-bias,frame-rotation", "--controllers", "qp,operator-cbf,linear-stop",
+                     "--jobs", "1", "--out", str(tmp_path)])
+    assert code == 0
+    summary = json.loads((tmp_path / "control.json").read_text())
+    assert summary["n_runs"] == 1 * 2 * 2 * 3
+    rows = summary["paired"]
+    assert {r["baseline"] for r in rows} == {"operator-cbf", "linear-stop"}
+    assert all(r["n"] <= 4 for r in rows) and all(r["p_holm"] >= r["p"] or r["p"] != r["p"] for r in rows)
+    assert {c["drift_model"] for c in summary["cells"]} == {"gyro-bias", "frame-rotation"}
+    assert "qp against each controller" in (tmp_path / "control.md").read_text()

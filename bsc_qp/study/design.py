@@ -74,7 +74,9 @@ class Condition:
         delay_range_s: Per-message uniform input latency [s] or None.
         visual_delay_s: Fixed visual-feedback delay [s].
         visual_delay_range_s: Per-message uniform visual delay [s] or None.
-        drift_rad_per_s: Odometry drift rate [rad/s] (odom frame rotates against the map).
+        drift_rad_per_s: Odometry drift rate [rad/s] (the odometry heading error grows at this rate).
+        drift_model: How the odometry drifts (``bsc_qp.sim.disturbances.DRIFT_MODELS``): ``"gyro-bias"``
+            (default; dead reckoning with a biased gyro) or ``"frame-rotation"``.
     """
 
     name: str
@@ -84,6 +86,7 @@ class Condition:
     visual_delay_s: float = 0.0
     visual_delay_range_s: tuple[float, float] | None = None
     drift_rad_per_s: float = 0.0
+    drift_model: str = "gyro-bias"
 
 
 #: Paper Table I: the eight runs of each volunteer in the validation study.
@@ -299,4 +302,5 @@ def make_disturbance(condition: Condition) -> Any:
         visual_delay_s=condition.visual_delay_s,
         visual_delay_range_s=condition.visual_delay_range_s,
         drift_rad_per_s=condition.drift_rad_per_s,
+        drift_model=condition.drift_model,
     )

@@ -79,6 +79,7 @@ def _condition_columns(spec: RunSpec) -> dict[str, Any]:
         "visual_delay_min_s": c.visual_delay_range_s[0] if c.visual_delay_range_s else None,
         "visual_delay_max_s": c.visual_delay_range_s[1] if c.visual_delay_range_s else None,
         "drift_rad_per_s": c.drift_rad_per_s,
+        "drift_model": c.drift_model,
     }
 
 

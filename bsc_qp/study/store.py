@@ -64,6 +64,7 @@ COLUMNS: tuple[str, ...] = (
     "visual_delay_min_s",
     "visual_delay_max_s",
     "drift_rad_per_s",
+    "drift_model",
     *METRIC_KEYS,
     "wall_s",
     "error",
@@ -71,7 +72,7 @@ COLUMNS: tuple[str, ...] = (
 )
 
 _INT_COLUMNS = {"operator", "seed", "order", "collisions", "robot_at_fault_collisions", "fallback_count"}
-_STR_COLUMNS = {"study", "scenario", "condition", "controller", "error", "path_file"}
+_STR_COLUMNS = {"study", "scenario", "condition", "controller", "drift_model", "error", "path_file"}
 
 
 def _format(value: Any) -> str:
