@@ -15,8 +15,11 @@ Typical use in a robot loop::
 from .arbitration import AlphaContext, AlphaLaw, ConstantAlpha, EnesBookAlpha, ObstacleDistanceAlpha
 from .backends import available_backends
 from .blend_qp import BlendedQPController, QPProblem
+from .constraints import Constraint, FillReport, LinearConstraint
+from .context import TickContext
 from .controller import EMPTY_OBSTACLES, ControlResult, SharedController
-from .exceptions import BscQPError, ConfigurationError, InvalidInput, SolverFailure, UnknownBackend
+from .exceptions import BscQPError, ConfigurationError, InvalidInput, SolverFailure, TickFailure, UnknownBackend
+from .inputs import SAFE_DT_S, TickInputs, check_inputs
 from .kinematics import DifferentialDrive, Omnidirectional, RobotModel, integrate_arc
 from .linear_blend import LinearBlendController
 from .tasks import (
@@ -28,7 +31,6 @@ from .tasks import (
     OperatorFidelityTask,
     SmoothnessTask,
     Task,
-    TickContext,
     VelocityLimits,
 )
 from .types import Pose2D, Twist, wrap_angle
@@ -44,6 +46,13 @@ __all__ = [
     "available_backends",
     "BlendedQPController",
     "QPProblem",
+    "Constraint",
+    "FillReport",
+    "LinearConstraint",
+    "SAFE_DT_S",
+    "TickInputs",
+    "check_inputs",
+    "TickFailure",
     "EMPTY_OBSTACLES",
     "ControlResult",
     "SharedController",

@@ -15,7 +15,17 @@ __all__ = [
     "InvalidInput",
     "UnknownBackend",
     "SolverFailure",
+    "TickFailure",
 ]
+
+
+def _short_repr(value: Any, limit: int = 200) -> str:
+    """repr of ``value``, cut to ``limit`` characters (a 10**400 int or a large array stays readable)."""
+    try:
+        text = repr(value)
+    except Exception as exc:  # an object whose __repr__ raises
+        text = f"<{type(value).__name__}: repr raised {type(exc).__name__}>"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 class BscQPError(Exception):
@@ -54,12 +64,14 @@ class InvalidInput(BscQPError, ValueError):
     Attributes:
         field: Name of the offending argument of ``step`` (e.g. ``"obstacles"``).
         value: The offending value.
+        problem: What is wrong with it.
     """
 
     def __init__(self, field: str, value: Any, problem: str) -> None:
         self.field = field
         self.value = value
-        super().__init__(f"invalid {field}: {problem} (got {value!r})")
+        self.problem = problem
+        super().__init__(f"invalid {field}: {problem} (got {_short_repr(value)})")
 
 
 class SolverFailure(BscQPError):
@@ -77,3 +89,11 @@ class SolverFailure(BscQPError):
         self.status = status
         self.problem = problem
         super().__init__(f"QP solver failed: {status}")
+
+
+class TickFailure(BscQPError):
+    """A part of the tick raised: a user's task or constraint, or a backend (``strict=True`` only).
+
+    Without ``strict`` the same event gives the flagged braking fallback (``status="tick_failed"``).
+    The original exception is the ``__cause__``.
+    """

@@ -130,6 +130,13 @@ class RobotModel:
         """Per-actuator speed limits [m/s or rad/s], shape (n_u,)."""
         raise NotImplementedError
 
+    def accel_step(self, dt: float) -> tuple[float, ...]:
+        """Largest change of each actuator rate in ``dt`` seconds, a_max * dt, as floats (n_u,).
+
+        The one place the acceleration step is computed; a controller computes it once per tick.
+        """
+        return tuple((self.accel_bounds() * dt).tolist())
+
     # --- shared behaviour --------------------------------------------------
     def task_twist(self, theta: float, twist: Twist) -> np.ndarray:
         """World-frame task twist (x_dot, y_dot, theta_dot) of a body twist."""
@@ -139,7 +146,7 @@ class RobotModel:
         self, u_prev: np.ndarray, dt: float
     ) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
         """Rows |u - u_prev| <= a_max dt as (G_u, h_u, labels)."""
-        step = self.accel_bounds() * dt
+        step = np.array(self.accel_step(dt))
         h = np.concatenate((u_prev + step, step - u_prev))
         return self._accel_G, h, self._accel_labels  # type: ignore[attr-defined]
 
@@ -196,7 +203,7 @@ class RobotModel:
         """
         prev = self.clamp_to_velocity_limits(u_prev)
         vb = self.velocity_bounds()
-        ab = self.accel_bounds() * dt
+        ab = np.array(self.accel_step(dt))
         lo = np.maximum(-vb, prev - ab)
         hi = np.minimum(vb, prev + ab)
         target = np.clip(np.where(np.isfinite(u), u, prev), lo, hi)
@@ -215,7 +222,7 @@ class RobotModel:
     def brake(self, u_prev: np.ndarray, dt: float) -> np.ndarray:
         """Decelerate toward zero as fast as the acceleration limits allow."""
         prev = self.clamp_to_velocity_limits(u_prev)
-        step = self.accel_bounds() * dt
+        step = np.array(self.accel_step(dt))
         return prev - np.clip(prev, -step, step)
 
     def integrate(self, pose: Pose2D, twist: Twist, dt: float) -> Pose2D:
@@ -344,6 +351,9 @@ class DifferentialDrive(RobotModel):
     def accel_bounds(self) -> np.ndarray:
         return np.array([self.max_linear_accel, self.max_angular_accel])
 
+    def accel_step(self, dt: float) -> tuple[float, ...]:
+        return (self.max_linear_accel * dt, self.max_angular_accel * dt)
+
     # Scalar fast paths (same results as the generic numpy versions, ~10x faster
     # for two actuators; the generic ones are kept in RobotModel and tested against these).
     def _limits_ok(self, v: float, w: float, tol: float) -> bool:
@@ -368,15 +378,13 @@ class DifferentialDrive(RobotModel):
         if not self._limits_ok(v, w, tol):
             return False
         if u_prev is not None:
-            return (
-                abs(v - float(u_prev[0])) <= self.max_linear_accel * dt + tol
-                and abs(w - float(u_prev[1])) <= self.max_angular_accel * dt + tol
-            )
+            av, aw = self.accel_step(dt)
+            return abs(v - float(u_prev[0])) <= av + tol and abs(w - float(u_prev[1])) <= aw + tol
         return True
 
     def saturate(self, u: np.ndarray, u_prev: np.ndarray, dt: float) -> np.ndarray:
         pv, pw = self.clamp_to_velocity_limits(u_prev)
-        av, aw = self.max_linear_accel * dt, self.max_angular_accel * dt
+        av, aw = self.accel_step(dt)
         tv, tw = float(u[0]), float(u[1])
         if not math.isfinite(tv):
             tv = pv
@@ -390,7 +398,7 @@ class DifferentialDrive(RobotModel):
 
     def brake(self, u_prev: np.ndarray, dt: float) -> np.ndarray:
         pv, pw = self.clamp_to_velocity_limits(u_prev)
-        av, aw = self.max_linear_accel * dt, self.max_angular_accel * dt
+        av, aw = self.accel_step(dt)
         return np.array([pv - min(max(pv, -av), av), pw - min(max(pw, -aw), aw)])
 
     def wheel_speeds(self, twist: Twist) -> tuple[float, float]:
@@ -469,3 +477,7 @@ class Omnidirectional(RobotModel):
 
     def accel_bounds(self) -> np.ndarray:
         return np.array([self.max_linear_accel, self.max_linear_accel, self.max_angular_accel])
+
+    def accel_step(self, dt: float) -> tuple[float, ...]:
+        a = self.max_linear_accel * dt
+        return (a, a, self.max_angular_accel * dt)

@@ -21,8 +21,9 @@ import numpy as np
 from .arbitration import AlphaLaw
 from .controller import ControlResult, SharedController
 from .exceptions import ConfigurationError
+from .inputs import TickInputs
 from .kinematics import RobotModel
-from .types import Pose2D, Twist
+from .types import Twist
 
 __all__ = ["LinearBlendController"]
 
@@ -51,31 +52,23 @@ class LinearBlendController(SharedController):
             raise ConfigurationError("variant", variant, "choose 'task' or 'angular'")
         self.variant = variant
 
+    def _blend(self, operator: Twist, autonomy: Twist, alpha: float) -> Twist:
+        if self.variant == "task":
+            return super()._blend(operator, autonomy, alpha)
+        # the published code: only the yaw rate is blended
+        return Twist(operator.v, (1.0 - alpha) * operator.w + alpha * autonomy.w, operator.vy)
+
     def _compute(
-        self,
-        pose: Pose2D,
-        operator: Twist,
-        autonomy: Twist,
-        goal: np.ndarray | None,
-        obstacles_in_robot: np.ndarray,
-        dt: float,
-        alpha: float,
-        obstacle_dist: np.ndarray | None = None,
+        self, inputs: TickInputs, operator: Twist, autonomy: Twist, alpha: float, reference: Twist
     ) -> ControlResult:
         robot = self.robot
-        u_op = robot.twist_to_u(operator)
-        u_ag = robot.twist_to_u(autonomy)
-        if self.variant == "task":
-            u_ref = (1.0 - alpha) * u_op + alpha * u_ag
-        else:
-            u_ref = u_op.copy()
-            u_ref[-1] = (1.0 - alpha) * u_op[-1] + alpha * u_ag[-1]
-        u = robot.saturate(u_ref, self._u_prev, dt)
+        u_ref = robot.twist_to_u(reference)
+        u = robot.saturate(u_ref, self._u_prev, inputs.dt)
         clipped = not np.array_equal(u, u_ref)
         active: tuple[str, ...] = ()
         if clipped:
             G, h, labels = robot.velocity_rows()
-            Ga, ha, la = robot.acceleration_rows(robot.clamp_to_velocity_limits(self._u_prev), dt)
+            Ga, ha, la = robot.acceleration_rows(robot.clamp_to_velocity_limits(self._u_prev), inputs.dt)
             gap = np.concatenate((h - G @ u, ha - Ga @ u))
             active = tuple(lab for lab, g in zip(labels + la, gap, strict=True) if g <= 1e-9)
         return ControlResult(
@@ -84,5 +77,5 @@ class LinearBlendController(SharedController):
             fallback=False,
             status="clipped" if clipped else "ok",
             active=active,
-            reference=robot.u_to_twist(u_ref),
+            reference=reference,
         )

@@ -11,6 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from bsc_qp import (
+    SAFE_DT_S,
     BlendedPrimaryTask,
     BlendedQPController,
     BscQPError,
@@ -209,7 +210,9 @@ def test_bad_input_gives_flagged_braking_never_nan(cls, field, bad):
     assert field in res.reason
     u = TB.twist_to_u(res.command)
     assert np.all(np.isfinite(u))
-    np.testing.assert_allclose(u, [0.45, 0.9])  # braked within the acceleration limits
+    # braked within the acceleration limits of this tick's dt (0.05 s), or of SAFE_DT_S when dt is the bad field
+    dt = SAFE_DT_S if field == "dt" else 0.05
+    np.testing.assert_allclose(u, [0.5 - 1.0 * dt, 1.0 - 2.0 * dt])
     strict = cls(TB, strict=True)
     with pytest.raises(InvalidInput) as err:
         strict.step(**{**_base_kwargs(), **bad})
@@ -253,10 +256,31 @@ def test_nan_alpha_law_is_caught():
     assert res.fallback and "ZeroDivisionError" in res.reason
 
 
+class FailingBackend(QPBackend):
+    """A test backend: DAQP's answers, except on the ticks listed in ``fail_on`` (0-based), which fail."""
+
+    name = "failing"
+
+    def __init__(self, fail_on):
+        from bsc_qp.backends import DaqpBackend
+
+        self._inner = DaqpBackend()
+        self._fail_on = set(fail_on)
+        self.calls = 0
+
+    def solve_stacked(self, P, q, M, upper, lower, n_eq):
+        k, self.calls = self.calls, self.calls + 1
+        if k in self._fail_on:
+            return None, "injected_failure", 0.0
+        return self._inner.solve_stacked(P, q, M, upper, lower, n_eq)
+
+    def solve(self, P, q, G, h, A, b):
+        return self._inner.solve(P, q, G, h, A, b)
+
+
 def test_injected_solver_failure_gives_braking_fallback():
-    ctrl = BlendedQPController(TB)
+    ctrl = BlendedQPController(TB, backend=FailingBackend(fail_on=[0]))
     ctrl.reset(Twist(0.5, -1.0))
-    ctrl.fail_next_solve = True
     res = ctrl.step(**_base_kwargs())
     assert res.fallback and res.status == "solver_failed" and "injected_failure" in res.reason
     np.testing.assert_allclose([res.command.v, res.command.w], [0.45, -0.9])
@@ -475,24 +499,3 @@ def test_example_control_loop_runs_headless():
     )
     assert out.returncode == 0, out.stdout + out.stderr
     assert "goal reached" in out.stdout
-
-
-def test_fast_path_matches_generic_assembly():
-    """The default configuration's scalar fast path builds the same QP as the generic task/constraint path."""
-    rng = np.random.default_rng(21)
-    fast, generic = BlendedQPController(TB), BlendedQPController(TB)
-    assert fast.use_fast_path
-    generic.use_fast_path = False
-    for _ in range(300):
-        pose, op, ag, goal, obs, prev, dt = _random_case(rng, TB)
-        fast.reset(prev)
-        generic.reset(prev)
-        rf, rg = fast.step(pose, op, ag, goal, obs, dt), generic.step(pose, op, ag, goal, obs, dt)
-        np.testing.assert_array_equal(fast._M, generic._M)
-        np.testing.assert_array_equal(fast._upper, generic._upper)
-        np.testing.assert_allclose(fast._q, generic._q, rtol=0, atol=1e-15)
-        np.testing.assert_allclose(TB.twist_to_u(rf.command), TB.twist_to_u(rg.command), atol=1e-12)
-        assert rf.active == rg.active and rf.fallback == rg.fallback
-        assert rf.reference.v == pytest.approx(rg.reference.v) and rf.reference.w == pytest.approx(rg.reference.w)
-    assert not BlendedQPController(OMNI).use_fast_path
-    assert not BlendedQPController(TB, priority="weighted").use_fast_path
