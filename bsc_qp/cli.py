@@ -50,6 +50,7 @@ def _fail(message: str) -> int:
 
 
 def _add_run(sub: argparse._SubParsersAction) -> None:
+    from .bags.cli import bag_path
     from .sim.disturbances import DRIFT_MODELS
     from .sim.runner import CONTROLLERS
 
@@ -71,6 +72,8 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--physics-hz", type=float, default=100.0)
     p.add_argument("--out", type=Path, default=None, help="write the episode record as JSON")
     p.add_argument("--plot", type=Path, default=None, help="write a plot of the episode (PNG)")
+    p.add_argument("--bag", type=bag_path, default=None, help="write the episode as a ROS bag: FILE.mcap (ROS 2, MCAP) "
+                   "or FILE.bag (ROS 1); needs the 'bag' extra")
     p.set_defaults(func=_cmd_run)
 
 
@@ -93,6 +96,9 @@ def build_parser() -> argparse.ArgumentParser:
         _add_study_stubs(sub, exc)
     else:
         study_cli.register(sub)
+    from .ros.cli import register as register_ros
+
+    register_ros(sub)  # ros1, replay-bag
     return parser
 
 
@@ -119,8 +125,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         drift_model=args.drift_model,
         yaw_bias_rad_per_s=args.yaw_bias,
     )
-    rec = run_episode(args.scenario, args.controller, disturbance=dist, seed=args.seed, control_hz=args.control_hz,
-                      physics_hz=args.physics_hz)
+    from .bags.cli import episode_bag
+
+    with episode_bag(args.bag, args.scenario, args.controller) as observers:
+        rec = run_episode(args.scenario, args.controller, disturbance=dist, seed=args.seed,
+                          control_hz=args.control_hz, physics_hz=args.physics_hz, observers=observers)
     print(f"scenario {rec.scenario}  controller {rec.controller}  seed {rec.seed}")
     print(f"delay {dist.delay_s:g} s  delay range {dist.delay_range_s}  jitter {dist.jitter_s:g} s  "
           f"visual delay {dist.visual_delay_s:g} s  drift {dist.drift_rad_per_s:g} rad/s  "
@@ -134,6 +143,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
         plot_episode(rec, args.plot)
         print(f"plot written to {args.plot}")
+    if args.bag is not None:
+        print(f"bag written to {args.bag}")
     return 0
 
 
