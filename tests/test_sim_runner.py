@@ -182,3 +182,13 @@ def test_controller_factory_knows_every_name():
     robot = load_scenario("doorway").robot_model()
     for name in CONTROLLERS:
         assert hasattr(make_controller(name, robot), "step")
+
+
+def test_absurd_time_limit_of_a_scenario_object_is_a_clear_error() -> None:
+    import dataclasses
+
+    from bsc_qp.exceptions import ConfigurationError
+
+    scen = dataclasses.replace(load_scenario("doorway"), time_limit_s=1e308)
+    with pytest.raises(ConfigurationError, match="time_limit_s=1e\\+308 is invalid: must be <= 3600"):
+        run_episode(scen, "qp")

@@ -95,7 +95,7 @@ def test_user_scenario_from_file(tmp_path):
         (lambda d: d.update(start=[2.0, 1.7, 0.0]), "start: (2.00, 1.70) is inside circles[0] (bucket)"),
         (lambda d: d["robot"].update(preset="pr2"), "unknown robot preset 'pr2'"),
         (lambda d: d.update(colour="blue"), "colour: unknown key"),
-        (lambda d: d["walls"][0].update(a=[1, 2, 3]), "walls[0].a: expected a list of 2 numbers"),
+        (lambda d: d["walls"][1].update(a=[1, 2, 3]), "walls[1].a: expected a list of 2 numbers"),
         (lambda d: d.update(route=[[2.0, 3.4], [2.0, 4.2]]), "route: the route from the start passes walls["),
         (lambda d: d["finish"].update(kind="teleport"), "finish.kind"),
     ],
@@ -114,3 +114,65 @@ def test_bad_json_and_unknown_name(tmp_path):
         load_scenario(_write(tmp_path, "{nope"))
     with pytest.raises(ScenarioError, match="built-in: \\['construction', 'doorway', 'lab'\\]"):
         load_scenario("moon_base")
+
+
+# --- total checking: every key at every level, values that parse but cannot be driven (issue 10, defects 3-6)
+def _raw_doorway() -> dict:
+    """doorway.json as written (walls[0] is a polyline), not the expanded to_dict()."""
+    from bsc_qp.sim.scenarios import SCENARIO_DIR
+
+    return json.loads((SCENARIO_DIR / "doorway.json").read_text())
+
+
+@pytest.mark.parametrize(
+    ("mutate", "needle"),
+    [
+        (lambda d: d["walls"][1].update(thicknes_m=0.2), "walls[1].thicknes_m: unknown key"),
+        (lambda d: d["finish"].update(knd="line"), "finish.knd: unknown key"),
+        (lambda d: d["people"].update(cuont=[0, 0]), "people.cuont: unknown key"),
+        (lambda d: d["robot"].update(prest="jackal"), "robot.prest: unknown key"),
+        (lambda d: d["circles"][0].update(radius=0.3), "circles[0].radius: unknown key"),
+        (lambda d: d["walls"][0].update(a=[1, 2]), "walls[0].a: unknown key; allowed keys: ['points', 'thickness_m']"),
+        (lambda d: d.update(time_limit_s=1e308), "time_limit_s: must be <= 3600"),
+        (lambda d: d.update(goal_radius_m=10**400), "goal_radius_m: expected a finite number"),
+        (lambda d: d.update(start=[0.0, 0.0, 1e300]), "start[2]: heading must lie in [-2 pi, 2 pi] rad"),
+        (lambda d: d.update(route=[[3.2, 0.0], *d["route"]]), "route[0]: (3.2, 0.0) is 3.20 m from the start"),
+        (lambda d: d.update(random_obstacles={"count": [1, 2], "region": [0, 0, 3, 3], "box_size_m": [0, 0]}),
+         "random_obstacles.box_size_m[0]: must be > 0"),
+        (lambda d: d.update(random_obstacles={"count": [1, 2], "region": [0, 0, 3, 3], "barrel_radius_m": 0}),
+         "random_obstacles.barrel_radius_m[0]: must be > 0"),
+        (lambda d: d.update(people={"routes": [[[0.0, 0.3], [1.5, 0.3]]], "count": [1, 1]}),
+         "people.routes[0]: passes 0.30 m from the start"),
+        (lambda d: d["walls"][2].update(b=[2.0, 3.4]), "passes walls[2] at"),  # file entry, not segment index 5
+        (lambda d: d["walls"][0]["points"].__setitem__(1, [1.0, 0.1]), "the route from the start passes "
+                                                                       "walls[0].points[0]-[1]"),
+    ],
+)
+def test_every_key_and_value_is_checked(tmp_path, mutate, needle):
+    d = _raw_doorway()
+    mutate(d)
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(_write(tmp_path, d))
+    assert needle in str(info.value)
+
+
+def test_unparseable_files_are_scenario_errors(tmp_path):
+    p = tmp_path / "deep.json"
+    p.write_text("[" * 100000 + "]" * 100000)
+    with pytest.raises(ScenarioError, match="nested too deeply"):
+        load_scenario(p)
+    big = tmp_path / "big.json"
+    big.write_text(json.dumps(_raw_doorway()).replace('"time_limit_s": 90.0', '"time_limit_s": ' + "9" * 400))
+    with pytest.raises(ScenarioError, match="time_limit_s: expected a finite number"):
+        load_scenario(big)
+    huge = tmp_path / "huge.json"
+    huge.write_text(json.dumps(_raw_doorway()).replace('"time_limit_s": 90.0', '"time_limit_s": ' + "9" * 5000))
+    with pytest.raises(ScenarioError, match="not a scenario"):
+        load_scenario(huge)
+
+
+def test_geometry_errors_name_the_file_entry(tmp_path):
+    d = _raw_doorway()
+    d["walls"].append({"a": [-0.8, 0.0], "b": [0.5, 0.0]})  # file entry walls[4] (segment index 7) through the start
+    with pytest.raises(ScenarioError, match=r"start: \(0.00, 0.00\) is inside walls\[4\] "):
+        load_scenario(_write(tmp_path, d))

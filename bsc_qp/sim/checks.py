@@ -14,15 +14,14 @@ from typing import Any
 
 from ..exceptions import ConfigurationError
 
-__all__ = ["number", "check_fields", "integer"]
+__all__ = ["problem", "number", "check_fields", "integer"]
 
 
-def number(name: str, value: Any, *, minimum: float | None = None, strict: bool = False,
-           maximum: float | None = None, unit: str = "") -> float:
-    """``value`` as a finite float within bounds, or ConfigurationError naming ``name``.
+def problem(value: Any, *, minimum: float | None = None, strict: bool = False, maximum: float | None = None,
+            unit: str = "") -> str | None:
+    """What is wrong with ``value`` as a finite number within bounds, or None when nothing is.
 
     Args:
-        name: Parameter name used in the error.
         value: The value (an int or float; bools are rejected).
         minimum: Lower bound (None: none).
         strict: The lower bound is exclusive (``> minimum``).
@@ -31,17 +30,26 @@ def number(name: str, value: Any, *, minimum: float | None = None, strict: bool 
     """
     suffix = f" [{unit}]" if unit else ""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigurationError(name, value, f"must be a finite number{suffix}")
+        return f"must be a finite number{suffix}"
     try:
         finite = math.isfinite(value)
     except OverflowError:  # an int too large for a float
         finite = False
     if not finite:
-        raise ConfigurationError(name, value, f"must be a finite number{suffix}")
+        return f"must be a finite number{suffix}"
     if minimum is not None and (value < minimum or (strict and value == minimum)):
-        raise ConfigurationError(name, value, f"must be {'>' if strict else '>='} {minimum:g}{suffix}")
+        return f"must be {'>' if strict else '>='} {minimum:g}{suffix}"
     if maximum is not None and value > maximum:
-        raise ConfigurationError(name, value, f"must be <= {maximum:g}{suffix}")
+        return f"must be <= {maximum:g}{suffix}"
+    return None
+
+
+def number(name: str, value: Any, *, minimum: float | None = None, strict: bool = False,
+           maximum: float | None = None, unit: str = "") -> float:
+    """``value`` as a finite float within bounds (see :func:`problem`), or ConfigurationError naming ``name``."""
+    why = problem(value, minimum=minimum, strict=strict, maximum=maximum, unit=unit)
+    if why is not None:
+        raise ConfigurationError(name, value, why)
     return float(value)
 
 

@@ -42,7 +42,7 @@ from .operators import OperatorParams
 from .operators.latency import make_operator
 from .record import EpisodeRecord
 from .recorder import SeriesRecorder, Tick
-from .scenarios import Scenario, build_layout, load_scenario
+from .scenarios import MAX_TIME_LIMIT_S, Scenario, build_layout, load_scenario
 from .sensors import LaserScanner, Odometry, ScannerConfig
 from .world import World
 
@@ -89,6 +89,7 @@ class Episode:
             raise ConfigurationError("physics_hz", physics_hz, requirement)
         self.substeps = int(round(substeps))
         self.scenario = scen = load_scenario(scenario)
+        number("time_limit_s", scen.time_limit_s, minimum=0.0, strict=True, maximum=MAX_TIME_LIMIT_S, unit="s")
         self.controller_name = controller
         self.seed = int(seed)
         self.disturbance = disturbance
