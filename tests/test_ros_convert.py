@@ -230,3 +230,11 @@ def test_max_latency_drops_late_stamped_commands():
     lp = SharedControlLoop(s, ctrl)
     assert lp.on_operator(NS(header=header(1.0), twist=twist(0.2, 0.0)), 1.5) is not None
     assert lp.on_operator(NS(header=header(1.4), twist=twist(0.2, 0.0)), 1.5) is None
+
+
+def test_readme_lists_every_parameter():
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    for name in DEFAULTS:
+        assert f"| `~{name}` |" in readme, name

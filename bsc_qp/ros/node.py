@@ -196,8 +196,11 @@ def run_node(config: str | Path | None = None, argv: Sequence[str] | None = None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m bsc_qp.ros.node [--config FILE] [ros args...]``."""
+    """``python -m bsc_qp.ros.node [--config FILE] [--package-path] [ros args...]``."""
     args = list(sys.argv[1:] if argv is None else argv)
+    if "--package-path" in args:
+        print(package_path())
+        return 0
     config = None
     if "--config" in args:
         i = args.index("--config")

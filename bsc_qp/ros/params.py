@@ -91,9 +91,9 @@ PARAMETER_DOCS: dict[str, str] = {
     "max_latency_s": "stamped commands whose stamp is older than this on arrival [s] are dropped (0 = off)",
     "scan_offset": "`{x, y, yaw}`: laser frame in the base frame [m, m, rad]",
     "controller": "`qp`, `linear` or `linear-angular` (published code's yaw-only blend)",
-    "robot": "`{preset: jackal|turtlebot2, max_linear, max_angular, max_linear_accel, max_angular_accel, "
+    "robot": "`{preset: jackal or turtlebot2, max_linear, max_angular, max_linear_accel, max_angular_accel, "
              "radius, wheel_radius, track_width, max_wheel_speed}` (SI units)",
-    "alpha": "`{law: enes_book|obstacle_distance|constant, d0, delta0, difference: yaw|twist, literal_eq1, "
+    "alpha": "`{law: enes_book, obstacle_distance or constant, d0, delta0, difference (yaw or twist), literal_eq1, "
              "c0, alpha_min, value}`",
     "priority": "`strict` (lexicographic) or `weighted`",
     "barrier": "`{enabled, safety_distance_m, decay_rate_per_s (0 = default), max_points, influence_m}`",

@@ -1,0 +1,112 @@
+"""rospy test client for tests/test_ros_node.py (run under the ROS interpreter, not collected by pytest).
+
+Usage: ``python ros_client.py SCRIPT.json``. The script is ``{"topics": {...}, "cmd_stamped": bool,
+"operator_stamped": bool, "agent_stamped": bool, "phases": [...]}``; each phase is
+``{"name", "duration_s", "odom": [x, y, yaw] | null, "scan": {"ranges": [...], "angle_min", "angle_increment"}
+| "bad" | null, "operator": [v, w] | "nan" | null, "agent": [v, w] | null, "goal": [x, y] | null}``; ``null``
+means "do not publish" during that phase. The client publishes each input at 20 Hz, records every command
+and status message the node publishes with the phase it arrived in, and prints one JSON object:
+``{phase: {"cmd": [[v, w, vy], ...], "status": [{"level": L, "message": M, key: value...}, ...]}}``.
+"""
+
+import json
+import math
+import sys
+import time
+
+import rospy
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import LaserScan
+
+
+def main() -> int:
+    with open(sys.argv[1]) as fh:
+        script = json.load(fh)
+    topics = script["topics"]
+    rospy.init_node("bsc_qp_test_client", anonymous=True, disable_signals=True)
+    op_type = TwistStamped if script.get("operator_stamped", True) else Twist
+    ag_type = TwistStamped if script.get("agent_stamped", True) else Twist
+    pubs = {
+        "operator": rospy.Publisher(topics["operator"], op_type, queue_size=5),
+        "agent": rospy.Publisher(topics["agent"], ag_type, queue_size=5),
+        "odom": rospy.Publisher(topics["odom"], Odometry, queue_size=5),
+        "scan": rospy.Publisher(topics["scan"], LaserScan, queue_size=5),
+        "goal": rospy.Publisher(topics["goal"], PoseStamped, queue_size=5, latch=True),
+    }
+    phase = {"name": "_setup"}
+    got: dict = {}
+
+    def on_cmd(msg):
+        tw = msg.twist if hasattr(msg, "twist") else msg
+        got.setdefault(phase["name"], {"cmd": [], "status": []})["cmd"].append(
+            [tw.linear.x, tw.angular.z, tw.linear.y])
+
+    def on_status(msg):
+        d = {kv.key: kv.value for kv in msg.values}
+        d["level"], d["message"] = int(msg.level), msg.message
+        got.setdefault(phase["name"], {"cmd": [], "status": []})["status"].append(d)
+
+    rospy.Subscriber(topics["cmd"], TwistStamped if script.get("cmd_stamped") else Twist, on_cmd, queue_size=50)
+    rospy.Subscriber(topics["status"], DiagnosticStatus, on_status, queue_size=50)
+    deadline = time.time() + 20.0
+    while any(p.get_num_connections() == 0 for p in pubs.values()) and time.time() < deadline:
+        time.sleep(0.05)
+    if any(p.get_num_connections() == 0 for p in pubs.values()):
+        print(json.dumps({"error": "the node did not subscribe within 20 s"}))
+        return 1
+
+    def twist_msg(kind, spec):
+        tw = Twist()
+        v, w = (math.nan, 0.0) if spec == "nan" else spec
+        tw.linear.x, tw.angular.z = v, w
+        if kind is Twist:
+            return tw
+        st = TwistStamped()
+        st.header.stamp = rospy.Time.now()
+        st.twist = tw
+        return st
+
+    for ph in script["phases"]:
+        phase["name"] = ph["name"]
+        got.setdefault(ph["name"], {"cmd": [], "status": []})
+        end = time.time() + ph["duration_s"]
+        while time.time() < end:
+            now = rospy.Time.now()
+            if ph.get("odom") is not None:
+                o = Odometry()
+                o.header.stamp, o.header.frame_id, o.child_frame_id = now, "odom", "base_link"
+                x, y, yaw = ph["odom"]
+                o.pose.pose.position.x, o.pose.pose.position.y = x, y
+                o.pose.pose.orientation.z, o.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+                pubs["odom"].publish(o)
+            if ph.get("scan") is not None:
+                s = LaserScan()
+                s.header.stamp, s.header.frame_id = now, "laser"
+                if ph["scan"] == "bad":
+                    s.angle_min, s.angle_increment, s.range_min, s.range_max = 0.0, 0.0, 0.1, 10.0
+                    s.ranges = [1.0, 1.0, 1.0]
+                else:
+                    s.angle_min, s.angle_increment = ph["scan"]["angle_min"], ph["scan"]["angle_increment"]
+                    s.range_min, s.range_max, s.ranges = 0.05, 10.0, ph["scan"]["ranges"]
+                pubs["scan"].publish(s)
+            if ph.get("goal") is not None:
+                g = PoseStamped()
+                g.header.stamp, g.header.frame_id = now, "odom"
+                g.pose.position.x, g.pose.position.y = ph["goal"]
+                g.pose.orientation.w = 1.0
+                pubs["goal"].publish(g)
+            if ph.get("operator") is not None:
+                pubs["operator"].publish(twist_msg(op_type, ph["operator"]))
+            if ph.get("agent") is not None:
+                pubs["agent"].publish(twist_msg(ag_type, ph["agent"]))
+            time.sleep(0.05)
+    phase["name"] = "_end"
+    time.sleep(0.2)
+    print(json.dumps(got))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
