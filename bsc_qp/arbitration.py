@@ -51,6 +51,8 @@ class AlphaContext:
         clearance_m: Distance from the footprint's edge to the nearest
             obstacle point [m] (``inf`` when none is seen).
         dt: Control period [s].
+        operator_latency_s: Latency of the operator's command: time since it was *sent* [s]
+            (0 when the caller does not know it; distinct from the watchdog age since arrival).
     """
 
     distance_to_goal_m: float
@@ -58,6 +60,7 @@ class AlphaContext:
     autonomy: Twist
     clearance_m: float
     dt: float
+    operator_latency_s: float = 0.0
 
 
 class AlphaLaw(Protocol):
