@@ -11,10 +11,16 @@ ways the blend of their yaw rates cancels and the robot parks.
 :class:`AdaptiveAlpha` wraps any alpha law (default Eq. 2 with the paper's
 constants) and adds three things, each usable on its own:
 
-1. **Trust from persistent disagreement.** Every tick the disagreement
-   :math:`D = \min(1, |w_u - w_a| / w_s + |v_u - v_a| / v_s)` enters a
-   first-order filter over ``window_s``:
-   :math:`E \leftarrow E + \frac{dt}{T}(\lambda D - E)`. When :math:`E` rises
+1. **Trust from persistent disagreement.** Every tick the yaw-rate
+   disagreement :math:`D = \min(1, |w_u - w_a| / w_s)` enters a first-order
+   filter over ``window_s``: :math:`E \leftarrow E + \frac{dt}{T}(\lambda D - E)`.
+   A wrong heading in the agent's world model (odometry drift) makes it steer
+   elsewhere than the operator for seconds on end (to one side, or, with a
+   large error, round and back, so the sign of the difference is not
+   reliable; its size is); a short difference (avoiding an obstacle a little
+   differently) does not last long enough to count, and a difference of speed
+   (an operator driving more cautiously) is a preference, not evidence of a
+   wrong world model, so it does not enter. When :math:`E` rises
    above ``distrust_on`` the law *distrusts* the agent until :math:`E` falls
    below ``distrust_off`` (hysteresis: no chatter); while distrusting, the
    agent's trust :math:`\tau` falls to ``trust_floor`` within ``withdraw_s``,
@@ -60,7 +66,6 @@ class AdaptiveAlpha:
         base: The wrapped law (default ``EnesBookAlpha()``, the paper's Eq. 2 and constants).
         window_s: Time constant T of the disagreement filter [s].
         turn_scale_rad_s: w_s, yaw-rate difference that counts as full disagreement [rad/s].
-        speed_scale_m_s: v_s, speed difference that counts as full disagreement [m/s].
         distrust_on: E above which the agent is distrusted [-].
         distrust_off: E below which trust comes back (< ``distrust_on``) [-].
         trust_floor: Lowest trust in the agent [-] (0 = the operator alone while distrusted).
@@ -79,7 +84,6 @@ class AdaptiveAlpha:
         *,
         window_s: float = 2.0,
         turn_scale_rad_s: float = 1.0,
-        speed_scale_m_s: float = 0.5,
         distrust_on: float = 0.45,
         distrust_off: float = 0.25,
         trust_floor: float = 0.0,
@@ -94,7 +98,6 @@ class AdaptiveAlpha:
         self.base: AlphaLaw = as_alpha_law(EnesBookAlpha() if base is None else base)
         self.window_s = positive("window_s", window_s)
         self.turn_scale_rad_s = positive("turn_scale_rad_s", turn_scale_rad_s)
-        self.speed_scale_m_s = positive("speed_scale_m_s", speed_scale_m_s)
         self.distrust_on = positive("distrust_on", distrust_on)
         self.distrust_off = nonnegative("distrust_off", distrust_off)
         if not self.distrust_off < self.distrust_on <= 1.0:
@@ -137,11 +140,11 @@ class AdaptiveAlpha:
         base = clip_alpha(base)
         dt = float(ctx.dt)
         op, ag = ctx.operator, ctx.autonomy
-        d = min(1.0, abs(op.w - ag.w) / self.turn_scale_rad_s + abs(op.v - ag.v) / self.speed_scale_m_s)
         latency = getattr(ctx, "operator_latency_s", 0.0) or 0.0
         latency = latency if math.isfinite(latency) and latency > 0.0 else 0.0
         weight = 1.0 / (1.0 + latency / self.latency_half_s)
         k = min(1.0, dt / self.window_s)
+        d = min(1.0, abs(op.w - ag.w) / self.turn_scale_rad_s)
         self.disagreement += k * (weight * d - self.disagreement)
         if self.distrusting:
             self.distrusting = self.disagreement > self.distrust_off

@@ -51,12 +51,16 @@ def _fail(message: str) -> int:
 
 def _add_run(sub: argparse._SubParsersAction) -> None:
     from .bags.cli import bag_path
+    from .sim.controllers import ALPHA_LAWS
     from .sim.disturbances import DRIFT_MODELS
     from .sim.runner import CONTROLLERS
 
     p = sub.add_parser("run", help="run one simulated episode and print its metrics")
     p.add_argument("--scenario", default="doorway", help="built-in name (doorway, construction, lab) or a JSON path")
     p.add_argument("--controller", default="qp", choices=CONTROLLERS)
+    p.add_argument("--alpha", default=ALPHA_LAWS[0], choices=ALPHA_LAWS,
+                   help="alpha law of a blending controller: enes-book (the paper's Eq. 2, default) or adaptive "
+                        "(trust from persistent disagreement, latency-weighted, no cancellation standstill)")
     p.add_argument("--delay", type=float, default=0.0, help="fixed operator input latency [s]")
     p.add_argument("--delay-range", type=float, nargs=2, metavar=("MIN", "MAX"), default=None,
                    help="per-message uniform input latency [s] (replaces --delay)")
@@ -127,8 +131,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     )
     from .bags.cli import episode_bag
 
-    with episode_bag(args.bag, args.scenario, args.controller) as observers:
-        rec = run_episode(args.scenario, args.controller, disturbance=dist, seed=args.seed,
+    spec = args.controller if args.alpha == "enes-book" else f"{args.controller}:{args.alpha}"
+    with episode_bag(args.bag, args.scenario, spec) as observers:
+        rec = run_episode(args.scenario, spec, disturbance=dist, seed=args.seed,
                           control_hz=args.control_hz, physics_hz=args.physics_hz, observers=observers)
     print(f"scenario {rec.scenario}  controller {rec.controller}  seed {rec.seed}")
     print(f"delay {dist.delay_s:g} s  delay range {dist.delay_range_s}  jitter {dist.jitter_s:g} s  "

@@ -6,8 +6,15 @@ import math
 
 import pytest
 
-from bsc_qp import BlendedQPController, ConfigurationError, ConstantAlpha, DifferentialDrive, EnesBookAlpha
-from bsc_qp import Pose2D, Twist
+from bsc_qp import (
+    BlendedQPController,
+    ConfigurationError,
+    ConstantAlpha,
+    DifferentialDrive,
+    EnesBookAlpha,
+    Pose2D,
+    Twist,
+)
 from bsc_qp.arbitration import AlphaContext
 from bsc_qp.authority import AdaptiveAlpha
 
@@ -127,3 +134,23 @@ def test_alpha_always_in_range_and_finite() -> None:
         ag = Twist(float(rng.uniform(-1, 1)), float(rng.uniform(-2, 2)))
         a = law(ctx(op, ag, latency=float(rng.uniform(0, 3))))
         assert 0.0 <= a <= 1.0
+
+
+def test_controller_specs_carry_an_alpha_law() -> None:
+    from bsc_qp.authority import AdaptiveAlpha as AA
+    from bsc_qp.sim.controllers import is_controller, make_controller, parse_controller
+
+    robot = DifferentialDrive.turtlebot2()
+    assert parse_controller("qp") == ("qp", "enes-book")
+    assert parse_controller("linear-stop:adaptive") == ("linear-stop", "adaptive")
+    assert isinstance(make_controller("qp:adaptive", robot).alpha_law, AA)
+    assert not is_controller("operator-cbf:adaptive") and not is_controller("qp:magic") and not is_controller(3)
+    with pytest.raises(ConfigurationError, match="alpha"):
+        parse_controller("qp:magic")
+
+
+def test_run_episode_with_the_adaptive_law_records_its_name() -> None:
+    from bsc_qp.sim import Disturbance, run_episode
+
+    rec = run_episode("doorway", "qp:adaptive", disturbance=Disturbance(drift_rad_per_s=0.3), seed=2)
+    assert rec.controller == "qp:adaptive" and rec.metrics["robot_at_fault_collisions"] == 0

@@ -33,7 +33,7 @@ import numpy as np
 from ..exceptions import ConfigurationError
 from .agent import DWAAgent, DWAConfig
 from .checks import number
-from .controllers import CONTROLLERS, NO_AGENT, make_controller
+from .controllers import NO_AGENT, make_controller, parse_controller
 from .disturbances import Disturbance, LatencyChannel, VisualDelay, YawRateBias, make_drift
 from .frame import TickFrame
 from .geometry import segments_cross
@@ -79,8 +79,7 @@ class Episode:
         scanner: ScannerConfig | None = None,
         observers: Sequence[Callable[[TickFrame], None]] = (),
     ) -> None:
-        if controller not in CONTROLLERS:
-            raise ConfigurationError("controller", controller, f"choose one of {list(CONTROLLERS)}")
+        base_name, _ = parse_controller(controller)  # ConfigurationError naming the valid ones
         number("control_hz", control_hz, minimum=0.0, strict=True, unit="Hz")
         number("physics_hz", physics_hz, minimum=0.0, strict=True, unit="Hz")
         substeps = physics_hz / control_hz
@@ -91,6 +90,7 @@ class Episode:
         self.scenario = scen = load_scenario(scenario)
         number("time_limit_s", scen.time_limit_s, minimum=0.0, strict=True, maximum=MAX_TIME_LIMIT_S, unit="s")
         self.controller_name = controller
+        self._no_operator = base_name == "autonomy"
         self.seed = int(seed)
         self.disturbance = disturbance
         self.robot = robot = scen.robot_model()
@@ -110,7 +110,7 @@ class Episode:
         self.human = make_operator(self.operator_params, robot, scen.route, rng_op, disturbance, dt)
         self.human.reset()
         # the agent plans with the control period it is called at
-        self.agent = DWAAgent(robot, DWAConfig(dt=dt)) if controller not in NO_AGENT else None
+        self.agent = DWAAgent(robot, DWAConfig(dt=dt)) if base_name not in NO_AGENT else None
         if self.agent is not None:
             self.agent.reset()
         self.ctrl = make_controller(controller, robot)
@@ -158,7 +158,7 @@ class Episode:
         op_cmd, op_age = (None, 0.0) if got is None else (got[0], max(0.0, t - got[1]))
         res = self.ctrl.step(
             pose=odom,
-            operator=None if self.controller_name == "autonomy" else op_cmd,
+            operator=None if self._no_operator else op_cmd,
             autonomy=ag,
             goal=self.goal,
             obstacles=scan,

@@ -189,9 +189,15 @@ def parse_controllers(text: str | Sequence[str]) -> tuple[str, ...]:
     names = [s.strip() for s in (text.split(",") if isinstance(text, str) else text) if s.strip()]
     if not names:
         raise ValueError(f"no controller given; choose from {list(BSC_CONTROLLERS)}")
+    from bsc_qp.sim.controllers import ALPHA_LAWS, CONTROLLERS  # lazy: study -> sim dependency
+
     for name in names:
-        if name not in BSC_CONTROLLERS:
-            raise ValueError(f"unknown controller {name!r}; choose from {list(BSC_CONTROLLERS)}")
+        base, _, alpha = name.partition(":")
+        if base not in CONTROLLERS or base == "manual":
+            raise ValueError(f"unknown controller {name!r}; choose from {list(BSC_CONTROLLERS)} or another of "
+                             f"{[c for c in CONTROLLERS if c != 'manual']}, optionally NAME:ALPHA")
+        if alpha and alpha not in ALPHA_LAWS:
+            raise ValueError(f"unknown alpha law {alpha!r} in {name!r}; choose from {list(ALPHA_LAWS)}")
     return tuple(dict.fromkeys(names))
 
 
