@@ -53,12 +53,14 @@ class QPBackend:
         raise NotImplementedError
 
     def solve_stacked(
-        self, P: np.ndarray, q: np.ndarray, M: np.ndarray, upper: np.ndarray, lower: np.ndarray, n_eq: int
+        self, P: np.ndarray, q: np.ndarray, M: np.ndarray, upper: np.ndarray, lower: np.ndarray, n_eq: int,
+        P_changed: bool = True,
     ) -> tuple[np.ndarray | None, str, float]:
         """Solve with rows stacked as ``M = [A; G]``, ``upper = [b; h]`` (``lower[:n_eq] = b``).
 
         The controller keeps its rows in this layout; backends that can read it
-        directly (DAQP) override this to skip the split and copies.
+        directly (DAQP) override this to skip the split and copies. ``P_changed=False``
+        promises that P equals the previous call's (a persistent backend may skip it).
         """
         return self.solve(P, q, M[n_eq:], upper[n_eq:], M[:n_eq], upper[:n_eq])
 
@@ -91,6 +93,7 @@ class DaqpBackend(QPBackend):
         self._daqp = daqp
         self._model: Any = None
         self._shape: tuple[int, int, int] | None = None
+        self._last_P: np.ndarray | None = None
         self._settings = {"primal_tol": primal_tol, **settings}
 
     def solve(
@@ -110,7 +113,8 @@ class DaqpBackend(QPBackend):
         return np.array(x, dtype=float), "optimal", dt  # a copy: DAQP may reuse its buffer
 
     def solve_stacked(
-        self, P: np.ndarray, q: np.ndarray, M: np.ndarray, upper: np.ndarray, lower: np.ndarray, n_eq: int
+        self, P: np.ndarray, q: np.ndarray, M: np.ndarray, upper: np.ndarray, lower: np.ndarray, n_eq: int,
+        P_changed: bool = True,
     ) -> tuple[np.ndarray | None, str, float]:
         shape = (P.shape[0], n_eq, M.shape[0] - n_eq)
         t0 = time.perf_counter()
@@ -126,7 +130,10 @@ class DaqpBackend(QPBackend):
                 return None, f"setup_failed_{_DAQP_STATUS.get(int(flag), flag)}", time.perf_counter() - t0
             self._shape = shape
         else:
-            self._model.update(H=P, f=q, A=M, bupper=upper, blower=lower)
+            # skip H only when it is the same buffer as last time, unchanged (two controllers may share a backend)
+            same_P = not P_changed and P is self._last_P
+            self._model.update(H=None if same_P else P, f=q, A=M, bupper=upper, blower=lower)
+        self._last_P = P
         return self._run(t0)
 
 

@@ -220,14 +220,15 @@ class BlendedQPController(SharedController):
     def _solve(self) -> tuple[np.ndarray | None, str, float]:
         qp = self._qp
         try:
-            return self._backend.solve_stacked(qp.P, qp.q, qp.M, qp.upper, qp.lower, qp.n_eq)
+            return self._backend.solve_stacked(qp.P, qp.q, qp.M, qp.upper, qp.lower, qp.n_eq,
+                                               P_changed=not qp.constant_P)
         except Exception as exc:  # a backend bug must not stop the robot loop
             return None, f"backend raised {exc!r}", 0.0
 
-    def _to_actuators(self, ctx: TickContext, x: np.ndarray) -> tuple[np.ndarray, float]:
-        """u = K(theta) xi and the largest equality residual of the answer."""
+    def _to_actuators(self, ctx: TickContext, x: np.ndarray, xl: list[float]) -> tuple[np.ndarray, float]:
+        """u = K(theta) xi and the largest equality residual of the answer (``xl``: x as a list)."""
         if self._diff_drive:  # in scalars: cheaper than numpy for two actuators
-            x0, x1, x2, _ = x.tolist()
+            x0, x1, x2, _ = xl
             c, s = ctx.cos, ctx.sin
             return np.array([c * x0 + s * x1, x2]), abs(-s * x0 + c * x1)
         qp = self._qp
@@ -247,13 +248,14 @@ class BlendedQPController(SharedController):
             stages = 2
             if status2 != "optimal":
                 status = f"{status}; {status2}"
-        if x is None or not all(map(math.isfinite, x.tolist())):
+        xl = x.tolist() if x is not None else []
+        if x is None or not all(map(math.isfinite, xl)):
             return self._brake_result(ctx, "solver_failed", f"QP backend {self.backend_name!r}: {status}",
                                       t_solve, stages)
-        u, eq_residual = self._to_actuators(ctx, x)
-        gap = qp.h - qp.G @ x
+        u, eq_residual = self._to_actuators(ctx, x, xl)
+        gap = (qp.h - qp.G @ x).tolist()  # short: a Python loop beats more numpy calls
         u_prev, dt = self._u_prev, ctx.dt
-        if eq_residual > _ROW_TOL or float(gap.min(initial=0.0)) < -_ROW_TOL:
+        if eq_residual > _ROW_TOL or min(gap, default=0.0) < -_ROW_TOL:
             why = f"QP backend {self.backend_name!r} answer breaks a row ({status})"
             return self._brake_result(ctx, "solver_inaccurate", why, t_solve, stages)
         if not robot.is_within_limits(u, u_prev, dt, tol=1e-12):
@@ -261,10 +263,9 @@ class BlendedQPController(SharedController):
                 why = f"QP backend {self.backend_name!r} answer breaks the limits ({status})"
                 return self._brake_result(ctx, "solver_inaccurate", why, t_solve, stages)
             u = robot.saturate(u, u_prev, dt)  # remove round-off beyond the limits
-        labels = qp.ineq_labels
-        sr = qp.slack_row
-        active = tuple([labels[i] for i in np.flatnonzero(gap <= _ACTIVE_TOL).tolist() if i != sr])
-        slack = max(float(x[3]), 0.0)
+        labels, sr = qp.ineq_labels, qp.slack_row
+        active = tuple([labels[i] for i, g in enumerate(gap) if g <= _ACTIVE_TOL and i != sr])
+        slack = max(xl[3], 0.0)
         reason: str | None = "obstacle barrier relaxed (slack > 0)" if slack > 1e-9 else None
         for rep in reports.values():
             if rep.note is not None:

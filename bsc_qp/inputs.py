@@ -16,7 +16,7 @@ field                    ``None`` means                   accepted values
                                                           ``vy == 0`` on a differential drive
 ``autonomy``             absent (operator alone)          as ``operator``
 ``goal``                 no goal (distance = inf)         two reals (x, y), |.| <= 1e9 [m]
-``obstacles``            no obstacles                     an (N, 2) array or sequence of reals, |.| <= 1e9 [m];
+``obstacles``            no obstacles                     an (N, 2) array or sequence of reals, within 1e9 m;
                                                           an empty one (``[]``, shape (0,) or (0, 2)) = no obstacles
 ``obstacle_velocities``  every point static               an (N, 2) array matching ``obstacles``, |.| <= 1e3 [m/s]
 ``dt``                   bad input                        a real in (0, 10] [s]
@@ -59,6 +59,8 @@ MAX_DT_S = 10.0
 SAFE_DT_S = 1.0e-3
 
 _REAL_TYPES = (int, float, np.integer, np.floating)
+_NO_DIST = np.zeros(0)
+_NO_DIST.flags.writeable = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,6 +74,8 @@ class TickInputs:
         goal: Goal (x, y) [m] in the pose's frame, or None.
         obstacles_in_robot: Obstacle points (N, 2) [m], robot frame (N may be 0).
         obstacle_dist: Their distances from the robot's centre (N,) [m].
+        obstacle_dist_min: The smallest of them [m] (inf when N = 0).
+        obstacle_dist_max: The largest of them [m] (0 when N = 0).
         obstacle_velocities: Their velocities (N, 2) [m/s] over ground, in robot-frame axes,
             or None (every point static).
         dt: Control period [s].
@@ -85,6 +89,8 @@ class TickInputs:
     goal: tuple[float, float] | None
     obstacles_in_robot: np.ndarray
     obstacle_dist: np.ndarray
+    obstacle_dist_min: float
+    obstacle_dist_max: float
     obstacle_velocities: np.ndarray | None
     dt: float
     operator_age_s: float
@@ -98,8 +104,7 @@ class TickInputs:
 
     def clearance_m(self, radius: float) -> float:
         """Distance from a footprint of ``radius`` [m] to the nearest point [m] (inf when none)."""
-        d = self.obstacle_dist
-        return float(d.min()) - radius if d.shape[0] else math.inf
+        return self.obstacle_dist_min - radius
 
 
 def _real(field: str, obj: Any, v: Any, bound: float, what: str) -> float:
@@ -189,8 +194,6 @@ def _points(field: str, value: Any, bound: float) -> np.ndarray:
         if arr.size == 0 and arr.ndim <= 2:
             return EMPTY_OBSTACLES
         raise InvalidInput(field, value, f"expected shape (N, 2), got {arr.shape}")
-    if arr.shape[0] and not (-bound <= arr.min() and arr.max() <= bound):  # NaN fails both comparisons
-        raise InvalidInput(field, value, f"contains NaN, inf or a magnitude > {bound:g}")
     return arr
 
 
@@ -260,6 +263,18 @@ def check_inputs(
                                    f"got {vel.shape}")
             if not vel.shape[0]:
                 vel = None
+        field, value = "obstacles", obstacles
+        if obs.shape[0]:
+            x, y = obs[:, 0], obs[:, 1]
+            dist = np.sqrt(x * x + y * y)  # (a coordinate beyond ~1e154 m overflows here: inf, bad input below)
+            dmin, dmax = float(dist.min()), float(dist.max())
+            if not dmax <= MAX_COORDINATE:  # NaN fails this comparison too
+                raise InvalidInput("obstacles", obstacles, f"contains NaN, inf or a point beyond {MAX_COORDINATE:g} m")
+            if vel is not None and not (-MAX_SPEED <= vel.min() and vel.max() <= MAX_SPEED):
+                raise InvalidInput("obstacle_velocities", obstacle_velocities,
+                                   f"contains NaN, inf or a magnitude > {MAX_SPEED:g} m/s")
+        else:
+            dist, dmin, dmax = _NO_DIST, math.inf, 0.0
         field, value = "dt", dt
         dtf = _dt(dt)
         field, value = "operator_age_s", operator_age_s
@@ -270,9 +285,7 @@ def check_inputs(
         raise
     except Exception as exc:  # e.g. an object whose __float__ or __len__ raises: still bad input, named
         raise InvalidInput(field, value, f"could not be read ({type(exc).__name__}: {exc})") from None
-    x, y = obs[:, 0], obs[:, 1]
-    dist = np.sqrt(x * x + y * y)
-    return TickInputs(p, op, ag, g, obs, dist, vel, dtf, oa, aa)
+    return TickInputs(p, op, ag, g, obs, dist, dmin, dmax, vel, dtf, oa, aa)
 
 
 def fallback_dt(dt: Any) -> float:

@@ -138,7 +138,9 @@ def test_barrier_row_implies_the_barrier_condition(moving):
     for _ in range(100):
         ctx = _context(rng, TB, n_obs=8, moving=moving)
         G, h = _rows(barrier, ctx)
-        idx, _ = barrier.select(ctx.obstacles_in_robot, ctx.obstacle_dist, TB.radius)
+        inp = ctx.inputs
+        idx, _ = barrier.select(inp.obstacles_in_robot, inp.obstacle_dist, TB.radius, inp.obstacle_dist_min,
+                                inp.obstacle_dist_max)
         pts = ctx.obstacles_in_robot if idx is None else ctx.obstacles_in_robot[idx]
         vel = ctx.obstacle_velocities
         vel = np.zeros_like(pts) if vel is None else (vel if idx is None else vel[idx])

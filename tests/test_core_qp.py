@@ -268,11 +268,11 @@ class FailingBackend(QPBackend):
         self._fail_on = set(fail_on)
         self.calls = 0
 
-    def solve_stacked(self, P, q, M, upper, lower, n_eq):
+    def solve_stacked(self, P, q, M, upper, lower, n_eq, P_changed=True):
         k, self.calls = self.calls, self.calls + 1
         if k in self._fail_on:
             return None, "injected_failure", 0.0
-        return self._inner.solve_stacked(P, q, M, upper, lower, n_eq)
+        return self._inner.solve_stacked(P, q, M, upper, lower, n_eq, P_changed)
 
     def solve(self, P, q, G, h, A, b):
         return self._inner.solve(P, q, G, h, A, b)

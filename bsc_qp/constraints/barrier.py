@@ -96,20 +96,22 @@ class ObstacleBarrier(Constraint):
     def select_points(self, obstacles_in_robot: np.ndarray, radius: float) -> np.ndarray:
         """Points that get a row: nearest per angular sector within the influence range, (M, 2)."""
         pts = np.asarray(obstacles_in_robot, dtype=float).reshape(-1, 2)
-        idx, _ = self.select(pts, np.sqrt(pts[:, 0] * pts[:, 0] + pts[:, 1] * pts[:, 1]), radius)
+        dist = np.sqrt(pts[:, 0] * pts[:, 0] + pts[:, 1] * pts[:, 1])
+        idx, _ = self.select(pts, dist, radius, float(dist.min(initial=np.inf)), float(dist.max(initial=0.0)))
         return pts if idx is None else pts[idx]
 
-    def select(self, pts: np.ndarray, dist: np.ndarray, radius: float) -> tuple[np.ndarray | None, bool]:
+    def select(
+        self, pts: np.ndarray, dist: np.ndarray, radius: float, dmin: float, dmax: float
+    ) -> tuple[np.ndarray | None, bool]:
         """Indices of the points that get a row (None: all, in input order) and whether a point
-        at the robot's centre was dropped."""
+        at the robot's centre was dropped. ``dmin``, ``dmax``: the extremes of ``dist`` [m]."""
         n = pts.shape[0]
         if n == 0:
             return None, False
         reach = radius + self.safety_distance_m + self.influence_m
-        dmin = float(dist.min())
         centre = False
         idx: np.ndarray | None = None
-        if not (dmin > 1e-9 and dist.max() <= reach):
+        if not (dmin > 1e-9 and dmax <= reach):
             centre = dmin <= 1e-9
             idx = np.flatnonzero((dist > 1e-9) & (dist <= reach))
             n = idx.shape[0]
@@ -135,8 +137,9 @@ class ObstacleBarrier(Constraint):
         m = self.max_points
         G.fill(0.0)
         h.fill(1.0)
-        pts, dist, vel = ctx.obstacles_in_robot, ctx.obstacle_dist, ctx.obstacle_velocities
-        idx, centre = self.select(pts, dist, robot.radius)
+        inp = ctx.inputs
+        pts, dist, vel = inp.obstacles_in_robot, inp.obstacle_dist, inp.obstacle_velocities
+        idx, centre = self.select(pts, dist, robot.radius, inp.obstacle_dist_min, inp.obstacle_dist_max)
         if idx is not None:
             pts, dist = pts[idx], dist[idx]
             if vel is not None:
@@ -155,4 +158,4 @@ class ObstacleBarrier(Constraint):
                 h[:k] += normals[:, 0] * vel[:, 0] + normals[:, 1] * vel[:, 1]
         G[m, 3] = -1.0
         h[m] = 0.0
-        return FillReport(k, ctx.obstacles_in_robot.shape[0] - k, _CENTRE_NOTE if centre else None)
+        return FillReport(k, inp.obstacles_in_robot.shape[0] - k, _CENTRE_NOTE if centre else None)
