@@ -146,13 +146,15 @@ def test_dynamic_study_with_fake(tmp_path):
     )
     summary = json.loads((tmp_path / "summary.json").read_text())
     hyps = summary["studies"]["dynamic"]["paper_hypotheses"]
-    assert [(h["scenario"], h["controller"]) for h in hyps] == [
-        ("construction", "qp"),
-        ("construction", "linear"),
-        ("lab", "qp"),
-        ("lab", "linear"),
+    # The time test on pairs that finished in both conditions first, the all-runs version beside it.
+    assert [(h["scenario"], h["controller"], h["pairs"]) for h in hyps] == [
+        (scen, ctrl, pairs)
+        for scen in ("construction", "lab")
+        for ctrl in ("qp", "linear")
+        for pairs in ("finished_both", "all")
     ]
-    assert all(h["n"] == 2 for h in hyps)
+    assert all(h["n"] == 2 for h in hyps if h["pairs"] == "all")
+    assert all(h["n"] == h["finished_both"] <= 2 for h in hyps if h["pairs"] == "finished_both")
     assert (tmp_path / "dynamic_time_box.png").is_file() and (tmp_path / "dynamic_lab_paths.png").is_file()
 
 

@@ -4,6 +4,7 @@ Examples::
 
     bsc-qp study validation --controllers qp,linear --jobs 2 --out results/validation
     bsc-qp study dynamic --operators 6 --seed 3 --out results/dynamic
+    bsc-qp study validation --replicates 10 --jobs 2 --out results/validation_r10
     bsc-qp report results/validation        # rebuild report.md, summary.json, PNGs from files
 """
 
@@ -31,6 +32,9 @@ def _cmd_study(args: argparse.Namespace) -> int:
     if args.jobs < 1:
         print(f"error: --jobs must be >= 1, got {args.jobs}", file=sys.stderr)
         return 2
+    if args.replicates < 1:
+        print(f"error: --replicates must be >= 1, got {args.replicates}", file=sys.stderr)
+        return 2
     out = args.out or f"results/study_{args.study}"
     try:
         counts = run_study(
@@ -42,6 +46,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
             jobs=args.jobs,
             progress=not args.no_progress,
             retry_errors=args.retry_errors,
+            replicates=args.replicates,
         )
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -80,12 +85,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--controllers",
         default="qp,linear,linear-angular",
-        help="comma-separated BSC controllers (default: qp,linear,linear-angular)",
+        help="comma-separated controllers for the BSC conditions, any name in bsc_qp.sim.CONTROLLERS "
+        "(default: qp,linear,linear-angular)",
     )
     p.add_argument("--operators", type=int, default=None, help="number of simulated operators (default 12 / 14)")
     p.add_argument("--seed", type=int, default=0, help="study seed (default 0)")
     p.add_argument("--out", default=None, help="output folder (default results/study_<study>)")
     p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument(
+        "--replicates",
+        type=int,
+        default=1,
+        help="independent replications: same operators, new run seeds (default 1 = the paper's single study)",
+    )
     p.add_argument("--retry-errors", action="store_true", help="redo runs recorded with an error")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_study)

@@ -20,9 +20,21 @@ comparisons are exactly paired: same operator, same operator noise, same
 scenario randomisation.
 
 Order. The order of an operator's conditions is drawn from a seeded RNG and
-recorded (column ``order``, 1-based). The simulated operator does not learn or
-tire between runs, so the order has no effect on the results; it is recorded
-as a design fact of the paper's protocol only.
+recorded (column ``order``, 1-based). Each run's operator traits come from
+``_run_operator`` (learning over the session position, fatigue, run-to-run
+variability seeded by the run's seed; :mod:`bsc_qp.sim.population`), so the
+order matters; the traits never depend on the controller.
+
+Replications. ``replicates = R`` repeats the whole study R times with the *same*
+simulated operators (base traits and session effects drawn once from the study
+seed) and new run seeds and session orders: replicate 0 is exactly the
+unreplicated study, replicate r > 0 derives its seeds from (study, study seed,
+operator, condition, r) (:func:`derive_seed`). Every replicate is a fresh session
+(learning starts again at its first run). So the spread of one operator's runs of
+a condition across replications is within-operator variability, and the rejection
+rate of a test over replications says how often the verdict survives new run
+noise and a new session order with the same volunteers. Pairing is kept inside
+each replicate (the seed never depends on the controller).
 """
 
 from __future__ import annotations
@@ -132,7 +144,8 @@ class RunSpec:
         seed: Episode seed given to the simulator.
         order: 1-based position of this condition in the operator's session.
         operator_params: The simulated operator's parameters (``OperatorParams``) or None
-            for the simulator default.
+            for the simulator default (see ``_run_operator``).
+        replicate: 0-based replication index (0 = the unreplicated study).
     """
 
     study: str
@@ -143,6 +156,7 @@ class RunSpec:
     seed: int
     order: int
     operator_params: Any = field(default=None, compare=False)
+    replicate: int = 0
 
     @property
     def key(self) -> tuple[str, int, str, str, int]:
@@ -155,24 +169,40 @@ class RunSpec:
         return f"{self.study}_op{self.operator:02d}_{self.condition.name}_{self.controller}_{self.seed}"
 
 
-def derive_seed(study: str, study_seed: int, operator: int, condition: str) -> int:
-    """Seed of one run, from the study, study seed, operator index and condition name.
+def _entropy(study_seed: int, operator: int, tag: int, replicate: int) -> list[int]:
+    """SeedSequence entropy; replicate 0 keeps the unreplicated study's three words exactly.
+
+    A replicate r > 0 appends r (a trailing 0 would hash like no word, hence r = 0 has none).
+    """
+    if int(replicate) < 0:
+        raise ValueError(f"replicate must be >= 0, got {replicate}")
+    words = [int(study_seed), int(operator), tag]
+    return words if int(replicate) == 0 else [*words, int(replicate)]
+
+
+def derive_seed(study: str, study_seed: int, operator: int, condition: str, replicate: int = 0) -> int:
+    """Seed of one run, from the study, study seed, operator index, condition name and replicate.
 
     The controller is deliberately *not* an input, so runs that differ only in the
-    controller share a seed (exact pairing).
+    controller share a seed (exact pairing). ``replicate = 0`` gives the seeds of the
+    unreplicated study (unchanged since before replications existed).
 
     Returns:
         An integer in [0, 2**31).
+
+    Raises:
+        ValueError: ``replicate`` is negative.
     """
     tag = zlib.crc32(f"{study}:{condition}".encode())
-    state = np.random.SeedSequence([int(study_seed), int(operator), tag]).generate_state(1, dtype=np.uint32)
+    entropy = _entropy(study_seed, operator, tag, replicate)
+    state = np.random.SeedSequence(entropy).generate_state(1, dtype=np.uint32)
     return int(state[0] >> 1)
 
 
-def _session_order(study: str, study_seed: int, operator: int, n: int) -> list[int]:
-    """Seeded random 1-based positions of ``n`` conditions for one operator."""
+def _session_order(study: str, study_seed: int, operator: int, n: int, replicate: int = 0) -> list[int]:
+    """Seeded random 1-based positions of ``n`` conditions for one operator in one replicate."""
     tag = zlib.crc32(f"{study}:order".encode())
-    rng = np.random.default_rng([int(study_seed), int(operator), tag])
+    rng = np.random.default_rng(_entropy(study_seed, operator, tag, replicate))
     perm = rng.permutation(n)  # perm[k] = index of the condition run at position k
     order = [0] * n
     for position, idx in enumerate(perm):
@@ -182,6 +212,8 @@ def _session_order(study: str, study_seed: int, operator: int, n: int) -> list[i
 
 def parse_controllers(text: str | Sequence[str]) -> tuple[str, ...]:
     """Parse ``"qp,linear"`` (or a sequence) into validated BSC controller names.
+
+    Any name in the simulator's ``CONTROLLERS`` but ``manual``, optionally ``NAME:ALPHA``.
 
     Raises:
         ValueError: On an unknown name (the message lists the valid ones) or an empty list.
@@ -206,6 +238,12 @@ def expand_controllers(condition: Condition, controllers: Sequence[str]) -> tupl
     return ("manual",) if condition.manual else tuple(controllers)
 
 
+def _check_replicates(replicates: int) -> int:
+    if isinstance(replicates, bool) or int(replicates) != replicates or replicates < 1:
+        raise ValueError(f"replicates must be an integer >= 1, got {replicates!r}")
+    return int(replicates)
+
+
 def _plan(
     study: str,
     scenarios: Sequence[str],
@@ -213,16 +251,19 @@ def _plan(
     controllers: Sequence[str],
     seed: int,
     operators_params: Sequence[Any],
+    replicates: int = 1,
 ) -> list[RunSpec]:
+    """Runs of ``replicates`` replications, replicate-major (replicate 0 first: the unreplicated study)."""
     specs: list[RunSpec] = []
     effects = _session_effects(operators_params, seed)
-    for op, (scenario, params) in enumerate(zip(scenarios, operators_params, strict=True)):
-        order = _session_order(study, seed, op, len(conditions))
-        for cond, position in zip(conditions, order, strict=True):
-            run_seed = derive_seed(study, seed, op, cond.name)
-            run_params = _run_operator(params, effects[op], position, len(conditions), run_seed)
-            for ctrl in expand_controllers(cond, controllers):
-                specs.append(RunSpec(study, op, scenario, cond, ctrl, run_seed, position, run_params))
+    for rep in range(_check_replicates(replicates)):
+        for op, (scenario, params) in enumerate(zip(scenarios, operators_params, strict=True)):
+            order = _session_order(study, seed, op, len(conditions), rep)
+            for cond, position in zip(conditions, order, strict=True):
+                run_seed = derive_seed(study, seed, op, cond.name, rep)
+                run_params = _run_operator(params, effects[op], position, len(conditions), run_seed)
+                for ctrl in expand_controllers(cond, controllers):
+                    specs.append(RunSpec(study, op, scenario, cond, ctrl, run_seed, position, run_params, rep))
     return specs
 
 
@@ -257,6 +298,7 @@ def plan_validation(
     seed: int = 0,
     operators_fn: Callable[[int, int], Sequence[Any]] | None = None,
     scenario: str = "doorway",
+    replicates: int = 1,
 ) -> list[RunSpec]:
     """Plan the validation study (paper Sec. IV): ``n_operators`` x 8 conditions on ``doorway``.
 
@@ -266,12 +308,17 @@ def plan_validation(
         seed: Study seed; operators are ``operators_fn(n_operators, seed)``.
         operators_fn: Operator population sampler; default ``bsc_qp.sim.operators.sample_operators``.
         scenario: Scenario name.
+        replicates: Replications (same operators, new run seeds); 1 = the paper's single study.
 
     Returns:
-        Run specs; ``n_operators * (1 + 7 * len(controllers))`` of them.
+        Run specs; ``replicates * n_operators * (1 + 7 * len(controllers))`` of them.
+
+    Raises:
+        ValueError: ``replicates`` is not an integer >= 1.
     """
     ops = (operators_fn or _default_operators)(n_operators, seed)
-    return _plan("validation", [scenario] * n_operators, VALIDATION_CONDITIONS, controllers, seed, ops)
+    conds = VALIDATION_CONDITIONS
+    return _plan("validation", [scenario] * n_operators, conds, controllers, seed, ops, replicates)
 
 
 def plan_dynamic(
@@ -281,21 +328,26 @@ def plan_dynamic(
     operators_fn: Callable[[int, int], Sequence[Any]] | None = None,
     delay_range_s: tuple[float, float] = DYNAMIC_DELAY_RANGE_S,
     drift_rad_per_s: float = DYNAMIC_DRIFT_RAD_PER_S,
+    replicates: int = 1,
 ) -> list[RunSpec]:
     """Plan the dynamic study (paper Sec. V): manual vs BSC in ``construction`` and ``lab``.
 
     The first ``ceil(n/2)`` operators drive in ``construction``, the rest in ``lab``
     (paper: 7 + 7). Each run has its own seed, so the scenario's randomised obstacles and
     people are placed anew per run ("obstacle locations changed across tests").
+    ``replicates`` as in :func:`plan_validation`.
 
     Returns:
-        Run specs; ``n_operators * (1 + len(controllers))`` of them.
+        Run specs; ``replicates * n_operators * (1 + len(controllers))`` of them.
+
+    Raises:
+        ValueError: ``replicates`` is not an integer >= 1.
     """
     ops = (operators_fn or _default_operators)(n_operators, seed)
     n_construction = (n_operators + 1) // 2
     scenarios = ["construction"] * n_construction + ["lab"] * (n_operators - n_construction)
     conds = dynamic_conditions(delay_range_s, drift_rad_per_s)
-    return _plan("dynamic", scenarios, conds, controllers, seed, ops)
+    return _plan("dynamic", scenarios, conds, controllers, seed, ops, replicates)
 
 
 def make_disturbance(condition: Condition) -> Any:

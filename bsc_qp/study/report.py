@@ -16,8 +16,27 @@ from typing import Any
 
 from .design import BSC_CONTROLLERS, DYNAMIC_DRIFT_RAD_PER_S, VALIDATION_CONDITIONS
 from .plots import box_plot, trajectory_overlay
-from .stats import ALPHA_LEVEL, POOLED_SCOPE, controller_comparisons, describe, paper_hypotheses
+from .replication import (
+    HOLM_FAMILY,
+    controller_replication,
+    operator_spread,
+    replicate_tests,
+    replicates_of,
+    replication_records,
+    success_table,
+)
+from .stats import ALPHA_LEVEL, BOOTSTRAP_RESAMPLES, PAIRS_BY_STUDY, describe, min_pairs_to_reject
 from .store import read_rows, write_bytes_atomic, write_json_atomic
+from .tables import (
+    controller_section,
+    fmt,
+    hypotheses_section,
+    replication_section,
+    small_n_warning,
+    spread_section,
+    success_section,
+    table,
+)
 
 __all__ = ["build_summary", "render_markdown", "write_report"]
 
@@ -26,32 +45,47 @@ _STUDY_ORDER = ["validation", "dynamic"]
 
 NOTES: dict[str, str] = {
     "pairing": (
-        "A run's seed derives from (study, study seed, operator, condition), not from the controller: "
+        "A run's seed derives from (study, study seed, operator, condition, replicate), not from the controller: "
         "the BSC controllers are compared on identical operators, noise and scenario randomisation. "
-        "Manual runs once per operator and is shared by every controller's comparisons."
+        "Manual runs once per operator and replicate and is shared by every controller's comparisons."
+    ),
+    "replications": (
+        "With --replicates R the study is run R times with the same simulated operators and new run seeds and "
+        "session orders (replicate 0 is the unreplicated study). Every test is done inside one replicate (pairs "
+        "are operators); the replication table gives how often each test rejects over the replicates."
     ),
     "order": (
-        "Each operator's condition order is a seeded random permutation, recorded in the 'order' column. "
-        "The simulated operator has no learning or fatigue, so order does not affect results; "
-        "it is recorded as a design fact of the paper's protocol only."
+        "Each operator's condition order is a seeded random permutation per replicate, recorded in the 'order' "
+        "column. The simulated operators learn over the session and tire (bsc_qp.sim.population), so the order "
+        "matters; every replicate is a fresh session."
     ),
     "failed_runs": (
-        "Runs that end without reaching the goal (success = False) are kept with the simulator's metrics: "
-        "time_s is when the episode ended (the time limit for a timeout), distance_m the distance driven until "
-        "then. Runs whose episode raised an exception have empty metrics and the error text; they are left "
-        "out of every pair (pairwise deletion) and counted as errors."
+        "Runs that end without reaching the goal (success = False: timed out) are kept with the simulator's "
+        "metrics: time_s is when the episode ended (the time limit), distance_m the distance driven until then. "
+        "Such a time is a censored value, not a performance: the dynamic study's time test is run on the pairs "
+        "that finished in both conditions, with the all-runs version (timed-out runs at the limit) beside it, "
+        "both labelled; the spread table uses finished runs only. Runs whose episode raised an exception have "
+        "empty metrics and the error text; they are left out of every pair (pairwise deletion) and counted."
     ),
     "tests": (
         f"Two-sided Wilcoxon signed-rank tests (scipy.stats.wilcoxon, zero_method='wilcox'), level {ALPHA_LEVEL}; "
         "differences are condition - baseline (or other controller - qp). All-zero differences give p = 1 "
-        "('no difference'). Effect size: matched-pairs rank-biserial correlation (Kerby 2014)."
+        "('no difference'). With n non-zero pairs the smallest exact two-sided p is 2/2^n, so a test with "
+        f"n < {min_pairs_to_reject()} cannot reject at 5 % and is not counted as agreeing or disagreeing with the "
+        "paper. Effect sizes: the median paired difference (metric units) with a 95 % percentile bootstrap "
+        f"interval ({BOOTSTRAP_RESAMPLES} resamples, seeded per test), and the matched-pairs rank-biserial "
+        "correlation (Kerby 2014)."
+    ),
+    "multiple_testing": (
+        "Holm's step-down correction (Holm 1979) within each replicate of each study; the family is "
+        f"{HOLM_FAMILY}. Raw and Holm p-values are both shown; decisions compared with the paper use raw p, as "
+        "the paper did (it applied no correction)."
     ),
     "controller_tests": (
         "Controller comparisons pair operators, as the paper's design does: per condition, one pair per operator "
         "(the two controllers' runs with the same seed); pooled, one pair per operator whose values are the "
         "operator's means over the BSC conditions. An operator's runs are not independent, so operator x "
-        "condition units are never pooled into one test (that would overstate significance). No correction "
-        "for multiple comparisons is applied."
+        "condition units are never pooled into one test (that would overstate significance)."
     ),
     "dynamic": (
         "Dynamic study: input and visual delay drawn per message from 0.5-1.5 s (paper Sec. V), odometry "
@@ -103,70 +137,93 @@ def _sorted_rows(rows: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
     )
 
 
+def _compact(test: Mapping[str, Any], kind: str) -> dict[str, Any]:
+    """The fields of one test kept for every replicate in ``replicate_tests``."""
+    keys = (
+        ("hypothesis", "scenario", "baseline", "condition", "controller", "pairs")
+        if kind == "hypothesis"
+        else ("baseline", "other", "scope")
+    )
+    common = ("metric", "n", "n_nonzero", "median_diff", "p_value", "p_holm", "rejected", "rejected_holm")
+    return {"kind": kind, **{k: test[k] for k in (*keys, *common)}}
+
+
+def _agreement(hyps: Sequence[Mapping[str, Any]], ctrls: Sequence[str], pairs: str) -> dict[str, dict[str, int]]:
+    """Per controller: decisions agreeing with the paper among the tests that could reject at all."""
+    out = {}
+    for c in ctrls:
+        hs = [h for h in hyps if h["controller"] == c and h["pairs"] == pairs and h["p_value"] is not None]
+        hs = [h for h in hs if math.isfinite(h["p_value"])]
+        able = [h for h in hs if h["can_reject"]]
+        out[c] = {
+            "agree": sum(1 for h in able if h["agrees"]),
+            "tested": len(able),
+            "cannot_reject": len(hs) - len(able),
+        }
+    return out
+
+
 def build_summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """All numbers of the report as a JSON-able dict (NaN as None).
 
     Returns:
-        ``{"n_runs", "notes", "studies": {study: {...}}}``; each study has ``operators``,
-        ``scenarios``, ``conditions``, ``controllers``, ``n_runs``, ``errors`` (list of
-        ``{operator, condition, controller, seed, error}``), ``describe``,
-        ``paper_hypotheses``, ``paper_agreement`` (per controller: decisions agreeing with the
-        paper / decisions tested) and ``controller_comparisons`` (per condition, and pooled over
-        per-operator means; ``scope`` tells which, see :func:`bsc_qp.study.stats.controller_comparisons`).
-        Rows are taken in a canonical order, so the summary does not depend on the CSV's
-        (completion) order; per-run wall times are not included.
+        ``{"n_runs", "notes", "studies": {study: {...}}, "replication": [...]}``. Each study has
+        ``operators``, ``scenarios``, ``conditions``, ``controllers``, ``n_runs``, ``replicates``,
+        ``errors`` (list of ``{replicate, operator, condition, controller, seed, error}``),
+        ``describe``, ``success`` and ``spread`` (see :mod:`bsc_qp.study.replication`), the tests
+        of the first replicate (``paper_hypotheses``, ``controller_comparisons``, with Holm
+        p-values ``p_holm``), ``paper_agreement`` (per controller over the primary pair
+        selection: ``agree`` of ``tested`` decisions among tests that can reject at 5 %,
+        ``cannot_reject`` too few pairs), ``holm_family``, ``replicate_tests`` (per replicate its
+        family size and every test, compact), ``replication`` (its records) and
+        ``controller_replication``. The top-level ``replication`` joins every study's records
+        (:func:`bsc_qp.study.replication.replication_records`). Rows are taken in a canonical
+        order, so the summary does not depend on the CSV's (completion) order; per-run wall times
+        are not included.
     """
     rows = _sorted_rows(rows)
     studies = _ordered_unique([r["study"] for r in rows], _STUDY_ORDER)
-    out: dict[str, Any] = {"n_runs": len(rows), "notes": NOTES, "studies": {}}
+    out: dict[str, Any] = {"n_runs": len(rows), "notes": NOTES, "studies": {}, "replication": []}
     for study in studies:
         rs = [r for r in rows if r["study"] == study]
         ctrls = _controllers(rs)
-        hyps = paper_hypotheses(rs, ctrls)
-        agreement = {
-            c: {
-                "agree": sum(1 for h in hyps if h["controller"] == c and h["agrees"]),
-                "tested": sum(1 for h in hyps if h["controller"] == c and h["agrees"] is not None),
-            }
-            for c in ctrls
-        }
+        per_rep = [replicate_tests(rs, study, ctrls, rep) for rep in replicates_of(rs)]
+        first = per_rep[0]
+        records = replication_records(rs, study, ctrls, per_rep)
+        out["replication"] += records
         out["studies"][study] = {
             "n_runs": len(rs),
             "operators": len({int(r["operator"]) for r in rs}),
+            "replicates": len(per_rep),
             "scenarios": _ordered_unique([r["scenario"] for r in rs], []),
             "conditions": _ordered_unique([r["condition"] for r in rs], _CONDITION_ORDER),
             "controllers": ctrls,
             "errors": [
-                {k: r[k] for k in ("operator", "condition", "controller", "seed", "error")} for r in rs if r["error"]
+                {k: r[k] for k in ("replicate", "operator", "condition", "controller", "seed", "error")}
+                for r in rs
+                if r["error"]
             ],
             "describe": describe(rs),
-            "paper_hypotheses": hyps,
-            "paper_agreement": agreement,
-            "controller_comparisons": controller_comparisons(rs, study, others=[c for c in ctrls if c != "qp"]),
+            "success": success_table(rs),
+            "spread": operator_spread(rs),
+            "min_pairs_to_reject": min_pairs_to_reject(),
+            "holm_family": HOLM_FAMILY,
+            "paper_hypotheses": first["paper_hypotheses"],
+            "paper_agreement": _agreement(first["paper_hypotheses"], ctrls, PAIRS_BY_STUDY.get(study, ("all",))[0]),
+            "controller_comparisons": first["controller_comparisons"],
+            "replicate_tests": [
+                {
+                    "replicate": rep["replicate"],
+                    "family_size": rep["family_size"],
+                    "tests": [_compact(t, "hypothesis") for t in rep["paper_hypotheses"]]
+                    + [_compact(t, "comparison") for t in rep["controller_comparisons"]],
+                }
+                for rep in per_rep
+            ],
+            "replication": records,
+            "controller_replication": controller_replication(per_rep),
         }
     return _clean(out)
-
-
-def _f(value: Any, fmt: str = ".2f") -> str:
-    if value is None:
-        return "-"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, float):
-        return format(value, fmt) if math.isfinite(value) else "-"
-    return str(value)
-
-
-def _p(value: Any) -> str:
-    if value is None:
-        return "-"
-    return f"{value:.3g}"
-
-
-def _table(header: Sequence[str], body: Sequence[Sequence[str]]) -> list[str]:
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    lines += ["| " + " | ".join(row) + " |" for row in body]
-    return lines
 
 
 def render_markdown(summary: Mapping[str, Any], figures: Mapping[str, Sequence[str | Mapping[str, str]]]) -> str:
@@ -186,7 +243,9 @@ def render_markdown(summary: Mapping[str, Any], figures: Mapping[str, Sequence[s
         lines += [
             f"{s['operators']} simulated operators, scenarios {', '.join(s['scenarios'])}, conditions "
             f"{', '.join(s['conditions'])}, BSC controllers {', '.join(s['controllers']) or '-'}; "
-            f"{s['n_runs']} runs, {len(s['errors'])} raised an error.",
+            f"{s['n_runs']} runs, {len(s['errors'])} raised an error"
+            + (f"; {s['replicates']} replicates (same operators, new run seeds)." if s["replicates"] > 1 else "."),
+            *small_n_warning(s),
             "",
             "### Runs per condition",
             "",
@@ -197,18 +256,18 @@ def render_markdown(summary: Mapping[str, Any], figures: Mapping[str, Sequence[s
                 d["condition"],
                 d["controller"],
                 str(d["n"]),
-                _f(d["success_rate"], ".0%"),
-                f"{_f(d['time_s_median'], '.1f')} [{_f(d['time_s_q1'], '.1f')}, {_f(d['time_s_q3'], '.1f')}]",
-                f"{_f(d['distance_m_median'])} [{_f(d['distance_m_q1'])}, {_f(d['distance_m_q3'])}]",
-                _f(d["collisions_mean"]),
-                _f(d["robot_at_fault_collisions_mean"]),
-                _f(d["min_clearance_m_median"], ".3f"),
-                _f(d["mean_alpha_median"]),
+                fmt(d["success_rate"], ".0%"),
+                f"{fmt(d['time_s_median'], '.1f')} [{fmt(d['time_s_q1'], '.1f')}, {fmt(d['time_s_q3'], '.1f')}]",
+                f"{fmt(d['distance_m_median'])} [{fmt(d['distance_m_q1'])}, {fmt(d['distance_m_q3'])}]",
+                fmt(d["collisions_mean"]),
+                fmt(d["robot_at_fault_collisions_mean"]),
+                fmt(d["min_clearance_m_median"], ".3f"),
+                fmt(d["mean_alpha_median"]),
                 str(d["errors"]),
             ]
             for d in s["describe"]
         ]
-        lines += _table(
+        lines += table(
             [
                 "scenario",
                 "condition",
@@ -225,52 +284,12 @@ def render_markdown(summary: Mapping[str, Any], figures: Mapping[str, Sequence[s
             ],
             body,
         )
-        if s["paper_hypotheses"]:
-            lines += ["", "### The paper's hypotheses (Wilcoxon signed-rank, paired per operator, 5 %)", ""]
-            body = [
-                [
-                    h["hypothesis"],
-                    h["controller"],
-                    (h["scenario"] + ": " if h["scenario"] else "") + f"{h['baseline']} vs {h['condition']}",
-                    h["metric"],
-                    f"{h['n']} ({h['n_nonzero']})",
-                    f"{_f(h['success_rate_baseline'], '.0%')} / {_f(h['success_rate_condition'], '.0%')}",
-                    _f(h["median_diff"]),
-                    _p(h["p_value"]) + (f" ({h['note']})" if h["note"] else ""),
-                    "rejected" if h["rejected"] else "not rejected",
-                    _p(h["paper_p"]),
-                    "rejected" if h["paper_rejected"] else "not rejected",
-                    _f(h["agrees"]),
-                    _f(h["rank_biserial"]),
-                ]
-                for h in s["paper_hypotheses"]
-            ]
-            lines += [
-                "Same decision as the paper: "
-                + "; ".join(f"{c} {a['agree']} of {a['tested']}" for c, a in s["paper_agreement"].items())
-                + ".",
-                "",
-            ]
-            lines += _table(
-                [
-                    "hypothesis",
-                    "controller",
-                    "comparison",
-                    "metric",
-                    "pairs (non-zero)",
-                    "success (base / cond)",
-                    "median diff",
-                    "p (sim)",
-                    "H0 (sim)",
-                    "p (paper)",
-                    "H0 (paper)",
-                    "agrees",
-                    "rank-biserial",
-                ],
-                body,
-            )
+        lines += success_section(s)
+        lines += spread_section(s)
+        lines += hypotheses_section(s)
+        lines += replication_section(s)
         if s["controller_comparisons"]:
-            lines += _controller_tables(s["controller_comparisons"])
+            lines += controller_section(s["controller_comparisons"], s["replicates"])
         if s["errors"]:
             lines += ["", "### Runs that raised", ""]
             lines += [
@@ -292,65 +311,6 @@ def render_markdown(summary: Mapping[str, Any], figures: Mapping[str, Sequence[s
                 lines.append("")
             lines.pop()
     return "\n".join(lines) + "\n"
-
-
-def _controller_tables(comparisons: Sequence[Mapping[str, Any]]) -> list[str]:
-    """Pooled (one pair per operator) table, then per-condition p-values and effect sizes."""
-    pooled = [c for c in comparisons if c["scope"] == POOLED_SCOPE]
-    per_cond = [c for c in comparisons if c["scope"] != POOLED_SCOPE]
-    lines = [
-        "",
-        "### Controller comparisons (diff = other - qp)",
-        "",
-        "Pooled test: one pair per operator, each side the operator's mean over the BSC conditions "
-        "(pairs are operators, not operator x condition units).",
-        "",
-    ]
-    body = [
-        [
-            c["other"],
-            c["metric"],
-            f"{c['n']} ({c['n_nonzero']})",
-            _f(c["median_a"], ".3g"),
-            _f(c["median_b"], ".3g"),
-            _f(c["median_diff"], ".3g"),
-            _p(c["p_value"]) + (f" ({c['note']})" if c["note"] else ""),
-            "yes" if c["rejected"] else "no",
-            _f(c["rank_biserial"]),
-        ]
-        for c in pooled
-    ]
-    lines += _table(
-        [
-            "other",
-            "metric",
-            "operators (non-zero)",
-            "median qp (operator means)",
-            "median other",
-            "median diff",
-            "p",
-            "p < 0.05",
-            "rank-biserial",
-        ],
-        body,
-    )
-    if per_cond:
-        conds = list(dict.fromkeys(c["scope"] for c in per_cond))
-        cell = {(c["other"], c["metric"], c["scope"]): c for c in per_cond}
-        lines += [
-            "",
-            "Per condition, paired per operator: p / rank-biserial / pairs (non-zero differences).",
-            "",
-        ]
-        body = []
-        for other, metric in dict.fromkeys((c["other"], c["metric"]) for c in per_cond):
-            row = [other, metric]
-            for cond in conds:
-                c = cell.get((other, metric, cond))
-                row.append("-" if c is None else f"{_p(c['p_value'])} / {_f(c['rank_biserial'])} / {c['n_nonzero']}")
-            body.append(row)
-        lines += _table(["other", "metric", *conds], body)
-    return lines
 
 
 def _figure_entry(name: str, ok: bool, drawn: bool, skipped_note: str) -> dict[str, str]:

@@ -71,6 +71,7 @@ def _condition_columns(spec: RunSpec) -> dict[str, Any]:
         "condition": c.name,
         "controller": spec.controller,
         "seed": spec.seed,
+        "replicate": spec.replicate,
         "order": spec.order,
         "delay_s": c.delay_s,
         "delay_min_s": c.delay_range_s[0] if c.delay_range_s else None,
@@ -231,6 +232,7 @@ def execute_runs(
     progress: bool = False,
     retry_errors: bool = False,
     save_paths: bool = True,
+    desc: str = "runs",
 ) -> dict[str, int]:
     """Execute the runs not yet in ``out_dir/runs.csv``, appending each as it finishes.
 
@@ -256,6 +258,7 @@ def execute_runs(
         progress: Show a tqdm progress bar on stderr.
         retry_errors: Also redo runs recorded with an error (the new row replaces the old).
         save_paths: Save each run's path under ``out_dir/runs/`` (needed for trajectory plots).
+        desc: Label of the progress bar.
 
     Returns:
         Counts: ``planned``, ``skipped`` (already in the CSV), ``done``, ``errors`` (among done).
@@ -272,7 +275,7 @@ def execute_runs(
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=len(todo), file=sys.stderr, desc="runs", unit="run", dynamic_ncols=True)
+        bar = tqdm(total=len(todo), file=sys.stderr, desc=desc, unit="run", dynamic_ncols=True)
 
     with _SigtermGuard() as guard:
 
@@ -421,6 +424,7 @@ def run_study(
     operators_fn: Callable[[int, int], Sequence[Any]] | None = None,
     retry_errors: bool = False,
     report: bool = True,
+    replicates: int = 1,
 ) -> dict[str, int]:
     """Plan, execute (resuming) and report one of the paper's studies.
 
@@ -436,28 +440,32 @@ def run_study(
         operators_fn: ``sample_operators`` replacement (tests); default the simulator's.
         retry_errors: Redo runs that were recorded with an error.
         report: Write ``summary.json``, ``report.md`` and the figures afterwards.
+        replicates: Independent replications (same operators, new run seeds, see
+            :mod:`bsc_qp.study.design`); 1 = the unreplicated study. A folder run with fewer
+            replicates is extended (its runs are skipped).
 
     Returns:
         Counts from :func:`execute_runs`.
 
     Raises:
-        ValueError: Unknown study or controller, or ``out_dir`` holds runs of this study made
-            with another seed (mixing them would break the pairing).
+        ValueError: Unknown study or controller, ``replicates < 1``, or ``out_dir`` holds runs
+            of this study made with another seed (mixing them would break the pairing).
     """
     controllers = parse_controllers(controllers)
     if study == "validation":
-        specs = plan_validation(controllers, n_operators or 12, seed, operators_fn)
+        specs = plan_validation(controllers, n_operators or 12, seed, operators_fn, replicates=replicates)
     elif study == "dynamic":
-        specs = plan_dynamic(controllers, n_operators or 14, seed, operators_fn)
+        specs = plan_dynamic(controllers, n_operators or 14, seed, operators_fn, replicates=replicates)
     else:
         raise ValueError(f"unknown study {study!r}; choose from {list(STUDIES)}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    planned = {(s.operator, s.condition.name): s.seed for s in specs}
+    planned = {(s.replicate, s.operator, s.condition.name): s.seed for s in specs}
     clash = [
         r
         for r in read_rows(out / CSV_NAME)
-        if r["study"] == study and planned.get((r["operator"], r["condition"]), r["seed"]) != r["seed"]
+        if r["study"] == study
+        and planned.get((r["replicate"], r["operator"], r["condition"]), r["seed"]) != r["seed"]
     ]
     if clash:
         raise ValueError(
@@ -471,7 +479,11 @@ def run_study(
         seen.setdefault(s.operator, _operator_record(s.operator_params))
     ops_all[study] = {"seed": seed, "operators": [seen[k] for k in sorted(seen)]}
     write_json_atomic(ops_path, ops_all)
-    counts = execute_runs(specs, out, episode_fn=episode_fn, jobs=jobs, progress=progress, retry_errors=retry_errors)
+    n_reps = len({s.replicate for s in specs})
+    desc = f"{study} runs" + (f" ({n_reps} replicates)" if n_reps > 1 else "")
+    counts = execute_runs(
+        specs, out, episode_fn=episode_fn, jobs=jobs, progress=progress, retry_errors=retry_errors, desc=desc
+    )
     if report:
         from .report import write_report
 

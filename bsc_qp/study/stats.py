@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import warnings
+import zlib
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -23,16 +24,30 @@ import numpy as np
 
 __all__ = [
     "ALPHA_LEVEL",
+    "BOOTSTRAP_RESAMPLES",
+    "EXACT_PERMUTATION_MAX_N",
     "COMPARISON_METRICS",
+    "PAIRS_ALL",
+    "PAIRS_BY_STUDY",
+    "PAIRS_FINISHED",
     "PAPER_HYPOTHESES",
     "POOLED_SCOPE",
     "PairedResult",
     "PaperHypothesis",
+    "bootstrap_median_ci",
+    "can_reject",
+    "cluster_bootstrap_median_ci",
     "controller_comparisons",
     "describe",
+    "exact_signed_rank",
+    "holm",
+    "hypothesis_label",
+    "hypothesis_pairs",
+    "min_pairs_to_reject",
     "paired_test",
     "paper_hypotheses",
     "rank_biserial",
+    "stable_seed",
 ]
 
 #: Significance level of every test (paper Sec. VI: "tested at the 5% significance level").
@@ -141,13 +156,178 @@ def paired_test(a: Sequence[float], b: Sequence[float]) -> PairedResult:
     med_a, med_b, med_d = float(np.median(xa)), float(np.median(xb)), float(np.median(d))
     if n_nonzero == 0:
         return PairedResult(n, 0, med_a, med_b, med_d, math.nan, 1.0, 0.0, "no difference")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        res = wilcoxon(d, zero_method="wilcox", alternative="two-sided")
-    p = float(res.pvalue)
+    nz = d[d != 0.0]
+    tied = np.unique(np.abs(nz)).size < nz.size
+    if (tied or n_nonzero < n) and n <= EXACT_PERMUTATION_MAX_N:
+        statistic, p = exact_signed_rank(nz)
+    else:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = wilcoxon(d, zero_method="wilcox", alternative="two-sided")
+        statistic, p = float(res.statistic), float(res.pvalue)
     if not math.isfinite(p):  # defensive: scipy gives NaN for some degenerate inputs
         p = 1.0
-    return PairedResult(n, n_nonzero, med_a, med_b, med_d, float(res.statistic), p, rank_biserial(d))
+    return PairedResult(n, n_nonzero, med_a, med_b, med_d, statistic, p, rank_biserial(d))
+
+
+#: Up to this many pairs (zeros included) scipy's ``wilcoxon`` answers a sample with ties or
+#: zeros by enumerating all 2**n sign flips (a ``permutation_test``, ~30 ms a call); above it, by
+#: the normal approximation. :func:`paired_test` computes the same exact p by
+#: :func:`exact_signed_rank` (microseconds) and calls scipy for everything else.
+EXACT_PERMUTATION_MAX_N: int = 13
+
+
+def exact_signed_rank(d: np.ndarray) -> tuple[float, float]:
+    """Exact two-sided Wilcoxon signed-rank test of non-zero differences, ties allowed.
+
+    The null distribution of ``T+`` (sum of the average ranks of ``|d|`` over the positive
+    differences) over all ``2**n`` equally likely sign patterns, by dynamic programming over
+    the doubled (integer) ranks; ``p = min(1, 2 min(P(T+ <= t), P(T+ >= t)))``. This is the
+    p-value scipy's ``wilcoxon`` gets by enumerating the sign flips with
+    ``scipy.stats.permutation_test`` (tested equal).
+
+    Args:
+        d: Non-zero finite differences (1-D).
+
+    Returns:
+        ``(min(T+, T-), p)``.
+    """
+    from scipy.stats import rankdata
+
+    ranks2 = np.rint(2.0 * rankdata(np.abs(d))).astype(np.int64)  # average ranks are k/2
+    t_obs = int(ranks2[d > 0].sum())
+    counts = np.zeros(int(ranks2.sum()) + 1, dtype=np.float64)  # counts <= 2**n: exact in float64 for n <= 53
+    counts[0] = 1.0
+    for r in ranks2:
+        counts[r:] = counts[r:] + counts[: counts.size - r].copy()
+    total = float(2 ** d.size)
+    p_le = counts[: t_obs + 1].sum() / total
+    p_ge = counts[t_obs:].sum() / total
+    t_plus = t_obs / 2.0
+    t_minus = ranks2.sum() / 2.0 - t_plus
+    return float(min(t_plus, t_minus)), float(min(1.0, 2.0 * min(p_le, p_ge)))
+
+
+def min_pairs_to_reject(alpha: float = ALPHA_LEVEL) -> int:
+    """Fewest non-zero pairs with which a two-sided exact Wilcoxon signed-rank test can reject at ``alpha``.
+
+    With n non-zero pairs the smallest attainable exact two-sided p is ``2 / 2**n`` (every
+    difference of one sign), so the answer is the smallest n with ``2 / 2**n < alpha``: 6 at
+    5 % (2/64 = 0.031; n = 5 gives 2/32 = 0.0625).
+
+    Raises:
+        ValueError: ``alpha`` not in (0, 1).
+    """
+    if not 0.0 < alpha < 1.0:
+        raise ValueError(f"alpha must be in (0, 1), got {alpha}")
+    n = 1
+    while 2.0 / 2.0**n >= alpha:
+        n += 1
+    return n
+
+
+def can_reject(n_nonzero: int, alpha: float = ALPHA_LEVEL) -> bool:
+    """False when ``n_nonzero`` pairs are too few for any exact Wilcoxon test to reject at ``alpha``."""
+    return int(n_nonzero) >= min_pairs_to_reject(alpha)
+
+
+def holm(p_values: Sequence[float]) -> list[float]:
+    """Holm's step-down adjusted p-values (Holm 1979), controlling the family-wise error rate.
+
+    The family is every finite p in ``p_values``; NaN entries (tests without pairs) stay NaN and
+    do not count. With the m finite p sorted ascending, ``p_(i)`` is adjusted to
+    ``max_{j <= i} min(1, (m - j + 1) p_(j))`` (1-based); reject where the adjusted p < alpha.
+
+    Returns:
+        Adjusted p-values in the input order.
+    """
+    p = np.asarray(p_values, dtype=float)
+    out = np.full(p.shape, math.nan)
+    idx = np.flatnonzero(np.isfinite(p))
+    m = idx.size
+    if m == 0:
+        return out.tolist()
+    order = idx[np.argsort(p[idx], kind="stable")]
+    scaled = np.minimum(1.0, (m - np.arange(m)) * p[order])
+    out[order] = np.maximum.accumulate(scaled)
+    return out.tolist()
+
+
+#: Resamples of every bootstrap interval (percentile method, 95 %).
+BOOTSTRAP_RESAMPLES: int = 2000
+
+
+def stable_seed(*parts: Any) -> int:
+    """A deterministic 32-bit seed from text parts (CRC-32 of ``"|".join(parts)``); same parts, same seed."""
+    return zlib.crc32("|".join(str(p) for p in parts).encode())
+
+
+def bootstrap_median_ci(
+    diff: Sequence[float] | np.ndarray, seed: int, resamples: int = BOOTSTRAP_RESAMPLES, level: float = 0.95
+) -> tuple[float, float]:
+    """Percentile bootstrap interval of the median paired difference.
+
+    Resamples the pairs with replacement ``resamples`` times (``numpy.random.default_rng(seed)``),
+    takes each resample's median and returns the ``(1 - level) / 2`` and ``(1 + level) / 2``
+    quantiles. With 2-3 pairs the interval is little more than the range of the differences.
+
+    Args:
+        diff: Paired differences (non-finite entries dropped).
+        seed: RNG seed (same seed, same interval).
+        resamples: Bootstrap resamples (>= 1).
+        level: Coverage in (0, 1).
+
+    Returns:
+        ``(low, high)`` in the units of ``diff``; ``(nan, nan)`` without differences.
+
+    Raises:
+        ValueError: ``resamples < 1`` or ``level`` outside (0, 1).
+    """
+    d = np.asarray(diff, dtype=float)
+    return cluster_bootstrap_median_ci([[v] for v in d[np.isfinite(d)]], seed, resamples, level)
+
+
+def cluster_bootstrap_median_ci(
+    groups: Sequence[Sequence[float]], seed: int, resamples: int = BOOTSTRAP_RESAMPLES, level: float = 0.95
+) -> tuple[float, float]:
+    """Percentile bootstrap interval of the median over clustered values, resampling whole clusters.
+
+    Used for an operator's differences over replications: they share the operator, so the
+    operators (not the operator x replicate pairs) are resampled, with replacement, and the
+    median of all values of the drawn operators is taken.
+
+    Args:
+        groups: One sequence of values per cluster (non-finite entries dropped; empty clusters ignored).
+        seed: RNG seed.
+        resamples: Bootstrap resamples (>= 1).
+        level: Coverage in (0, 1).
+
+    Returns:
+        ``(low, high)``; ``(nan, nan)`` without values.
+
+    Raises:
+        ValueError: ``resamples < 1`` or ``level`` outside (0, 1).
+    """
+    if int(resamples) < 1:
+        raise ValueError(f"resamples must be >= 1, got {resamples}")
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must be in (0, 1), got {level}")
+    clean = [g[np.isfinite(g)] for g in (np.asarray(x, dtype=float) for x in groups)]
+    clean = [g for g in clean if g.size]
+    if not clean:
+        return (math.nan, math.nan)
+    width = max(g.size for g in clean)
+    table = np.full((len(clean), width), math.nan)
+    for i, g in enumerate(clean):
+        table[i, : g.size] = g
+    rng = np.random.default_rng(int(seed))
+    draws = table[rng.integers(0, len(clean), size=(int(resamples), len(clean)))].reshape(int(resamples), -1)
+    if width == 1:
+        medians = np.median(draws, axis=1)
+    else:
+        medians = np.nanmedian(draws, axis=1)
+    lo, hi = np.quantile(medians, [(1.0 - level) / 2.0, (1.0 + level) / 2.0])
+    return (float(lo), float(hi))
 
 
 @dataclass(frozen=True)
@@ -210,67 +390,124 @@ def _controller_of(condition_is_manual: bool, controller: str) -> str:
     return "manual" if condition_is_manual else controller
 
 
-def _pair(
-    rows: Sequence[Mapping[str, Any]],
-    study: str,
-    scenario: str | None,
-    cond_a: str,
-    ctrl_a: str,
-    cond_b: str,
-    ctrl_b: str,
-    metric: str,
-) -> tuple[PairedResult, float, float]:
-    """Paired test plus the success rates of both sides over the operators run in both."""
-    ra = _rows_by_operator(rows, study, scenario, cond_a, ctrl_a)
-    rb = _rows_by_operator(rows, study, scenario, cond_b, ctrl_b)
-    ops = sorted(set(ra) & set(rb))
-    res = paired_test([float(ra[o][metric]) for o in ops], [float(rb[o][metric]) for o in ops])
-    if not ops:
-        return res, math.nan, math.nan
-    succ_a = sum(bool(ra[o]["success"]) for o in ops) / len(ops)
-    succ_b = sum(bool(rb[o]["success"]) for o in ops) / len(ops)
-    return res, succ_a, succ_b
+#: Which runs enter a hypothesis test (``pairs`` field): every paired run, a timed-out run
+#: counted at the scenario's time limit ...
+PAIRS_ALL: str = "all"
+#: ... or only the pairs whose two runs both finished within the time limit.
+PAIRS_FINISHED: str = "finished_both"
+
+#: Pair selections tested per study, the first one primary (it counts for the agreement with the
+#: paper). The dynamic study's timed-out runs would otherwise enter the time test at 120 s.
+PAIRS_BY_STUDY: dict[str, tuple[str, ...]] = {
+    "validation": (PAIRS_ALL,),
+    "dynamic": (PAIRS_FINISHED, PAIRS_ALL),
+}
 
 
-def paper_hypotheses(rows: Sequence[Mapping[str, Any]], controllers: Sequence[str]) -> list[dict[str, Any]]:
-    """The paper's tests on simulated data, for each controller, beside the paper's p-values.
+def hypothesis_pairs(
+    rows: Sequence[Mapping[str, Any]], h: PaperHypothesis, controller: str, pairs: str = PAIRS_ALL
+) -> tuple[list[int], np.ndarray, np.ndarray, dict[str, int]]:
+    """The paired values of one hypothesis for one controller (rows of a single replicate).
 
-    Only hypotheses whose study appears in ``rows`` are evaluated.
+    Args:
+        rows: Runs of one replicate.
+        h: The hypothesis.
+        controller: BSC controller (the manual baseline runs with ``manual``).
+        pairs: :data:`PAIRS_ALL` or :data:`PAIRS_FINISHED`.
 
     Returns:
-        One dict per (hypothesis, controller) with the :class:`PaperHypothesis` fields, the
-        controller, ``paper_rejected``, the :class:`PairedResult` fields, ``rejected``,
-        ``success_rate_baseline`` / ``success_rate_condition`` (over the paired operators) and
-        ``agrees`` (same decision as the paper; None without pairs).
+        ``(operators, a, b, counts)``: the operators run in both conditions (after the
+        selection), baseline and condition values (NaN for a run that raised), and counts
+        ``{"operators_both", "finished_baseline", "finished_condition", "finished_both"}`` over
+        the operators run in both conditions before the selection.
+
+    Raises:
+        ValueError: Unknown ``pairs``.
     """
+    if pairs not in (PAIRS_ALL, PAIRS_FINISHED):
+        raise ValueError(f"unknown pairs selection {pairs!r}; choose {PAIRS_ALL!r} or {PAIRS_FINISHED!r}")
+    ctrl_a = _controller_of(h.baseline == "manual", controller)
+    ra = _rows_by_operator(rows, h.study, h.scenario, h.baseline, ctrl_a)
+    rb = _rows_by_operator(rows, h.study, h.scenario, h.condition, controller)
+    both = sorted(set(ra) & set(rb))
+    fin_a = {o for o in both if bool(ra[o]["success"]) and not ra[o].get("error")}
+    fin_b = {o for o in both if bool(rb[o]["success"]) and not rb[o].get("error")}
+    counts = {
+        "operators_both": len(both),
+        "finished_baseline": len(fin_a),
+        "finished_condition": len(fin_b),
+        "finished_both": len(fin_a & fin_b),
+    }
+    ops = both if pairs == PAIRS_ALL else [o for o in both if o in fin_a and o in fin_b]
+    a = np.array([_value(ra[o], h.metric) for o in ops], dtype=float)
+    b = np.array([_value(rb[o], h.metric) for o in ops], dtype=float)
+    return ops, a, b, counts
+
+
+def hypothesis_label(h: PaperHypothesis, controller: str, pairs: str) -> str:
+    """Stable text naming one test (seeds its bootstrap)."""
+    return f"{h.study}|{h.hypothesis}|{h.scenario}|{h.baseline}|{h.condition}|{h.metric}|{controller}|{pairs}"
+
+
+def paper_hypotheses(
+    rows: Sequence[Mapping[str, Any]],
+    controllers: Sequence[str],
+    pairs_by_study: Mapping[str, Sequence[str]] | None = None,
+    replicate: int = 0,
+) -> list[dict[str, Any]]:
+    """The paper's tests on simulated data (one replicate), for each controller, beside the paper's p-values.
+
+    Only hypotheses whose study appears in ``rows`` are evaluated. ``rows`` must hold one
+    replicate (an operator has one run per condition and controller).
+
+    Args:
+        rows: Runs of one replicate.
+        controllers: BSC controllers.
+        pairs_by_study: Pair selections per study; default :data:`PAIRS_BY_STUDY`.
+        replicate: Replicate index (seeds the bootstrap intervals; recorded).
+
+    Returns:
+        One dict per (hypothesis, controller, pairs) with the :class:`PaperHypothesis` fields, the
+        controller, ``pairs``, ``replicate``, ``paper_rejected``, the :class:`PairedResult` fields,
+        ``rejected``, ``can_reject`` (enough non-zero pairs for p < 5 % to be possible, see
+        :func:`can_reject`), ``median_diff_ci95`` (percentile bootstrap interval of the median
+        paired difference, :data:`BOOTSTRAP_RESAMPLES` resamples of the pairs, seeded by the
+        test's label), ``success_rate_baseline`` / ``success_rate_condition`` (over the
+        operators run in both), the :func:`hypothesis_pairs` counts, and ``agrees`` (same
+        decision as the paper; None without pairs or when the test cannot reject at all).
+    """
+    table = PAIRS_BY_STUDY if pairs_by_study is None else pairs_by_study
     studies = {r["study"] for r in rows}
     out: list[dict[str, Any]] = []
     for h in PAPER_HYPOTHESES:
         if h.study not in studies:
             continue
         for ctrl in controllers:
-            res, succ_a, succ_b = _pair(
-                rows,
-                h.study,
-                h.scenario,
-                h.baseline,
-                _controller_of(h.baseline == "manual", ctrl),
-                h.condition,
-                ctrl,
-                h.metric,
-            )
-            paper_rejected = h.paper_p < ALPHA_LEVEL
-            out.append(
-                {
-                    **asdict(h),
-                    "controller": ctrl,
-                    "paper_rejected": paper_rejected,
-                    **res.to_dict(),
-                    "success_rate_baseline": succ_a,
-                    "success_rate_condition": succ_b,
-                    "agrees": (res.rejected == paper_rejected) if np.isfinite(res.p_value) else None,
-                }
-            )
+            for pairs in table.get(h.study, (PAIRS_ALL,)):
+                _, a, b, counts = hypothesis_pairs(rows, h, ctrl, pairs)
+                res = paired_test(a, b)
+                ok = np.isfinite(a) & np.isfinite(b)
+                ci = bootstrap_median_ci(b[ok] - a[ok], stable_seed(hypothesis_label(h, ctrl, pairs), replicate))
+                n_both = counts["operators_both"]
+                paper_rejected = h.paper_p < ALPHA_LEVEL
+                out.append(
+                    {
+                        **asdict(h),
+                        "controller": ctrl,
+                        "pairs": pairs,
+                        "replicate": int(replicate),
+                        "paper_rejected": paper_rejected,
+                        **res.to_dict(),
+                        "can_reject": can_reject(res.n_nonzero),
+                        "median_diff_ci95": list(ci),
+                        "success_rate_baseline": counts["finished_baseline"] / n_both if n_both else math.nan,
+                        "success_rate_condition": counts["finished_condition"] / n_both if n_both else math.nan,
+                        **counts,
+                        "agrees": (res.rejected == paper_rejected)
+                        if np.isfinite(res.p_value) and can_reject(res.n_nonzero)
+                        else None,
+                    }
+                )
     return out
 
 
@@ -294,6 +531,7 @@ def controller_comparisons(
     baseline: str = "qp",
     others: Sequence[str] = ("linear", "linear-angular"),
     metrics: Sequence[str] = COMPARISON_METRICS,
+    replicate: int = 0,
 ) -> list[dict[str, Any]]:
     """Paired comparisons of ``baseline`` against each other controller (differences ``other - baseline``).
 
@@ -307,6 +545,8 @@ def controller_comparisons(
     An operator's runs under different conditions share the operator, so they are not
     independent pairs; pooling operator x condition units into one test would overstate the
     evidence, hence the per-operator means. Runs that raised are left out (pairwise deletion).
+    ``rows`` must hold one replicate; ``replicate`` only seeds the bootstrap intervals
+    (``median_diff_ci95``: percentile bootstrap of the median difference, pairs resampled).
 
     Returns:
         One dict per (other, metric, scope), pooled first and then the conditions in plan
@@ -340,6 +580,7 @@ def controller_comparisons(
                 both = [k for k in keys if k[0] == op and math.isfinite(a[k]) and math.isfinite(b[k])]
                 mean_a.append(float(np.mean([a[k] for k in both])) if both else math.nan)
                 mean_b.append(float(np.mean([b[k] for k in both])) if both else math.nan)
+            label = f"{study}|{baseline}|{other}|{metric}"
             out.append(
                 {
                     **head,
@@ -347,12 +588,26 @@ def controller_comparisons(
                     "unit": "operator (mean over conditions)",
                     "n_conditions": len(conditions),
                     **paired_test(mean_a, mean_b).to_dict(),
+                    "median_diff_ci95": list(
+                        bootstrap_median_ci(np.subtract(mean_b, mean_a), stable_seed(label, POOLED_SCOPE, replicate))
+                    ),
                 }
             )
             for cond in conditions:
                 ks = [k for k in keys if k[1] == cond]
-                res = paired_test([a[k] for k in ks], [b[k] for k in ks])
-                out.append({**head, "scope": cond, "unit": "operator", "n_conditions": 1, **res.to_dict()})
+                xa, xb = np.array([a[k] for k in ks]), np.array([b[k] for k in ks])
+                res = paired_test(xa, xb)
+                ci = bootstrap_median_ci(xb - xa, stable_seed(label, cond, replicate))
+                out.append(
+                    {
+                        **head,
+                        "scope": cond,
+                        "unit": "operator",
+                        "n_conditions": 1,
+                        **res.to_dict(),
+                        "median_diff_ci95": list(ci),
+                    }
+                )
     return out
 
 

@@ -33,6 +33,7 @@ from ..sim.metrics import METRIC_NAMES
 from .design import BSC_CONTROLLERS, VALIDATION_CONDITIONS
 
 __all__ = [
+    "ADDED_COLUMNS",
     "COLUMNS",
     "CsvHeaderError",
     "METRIC_KEYS",
@@ -56,6 +57,7 @@ COLUMNS: tuple[str, ...] = (
     "condition",
     "controller",
     "seed",
+    "replicate",
     "order",
     "delay_s",
     "delay_min_s",
@@ -71,7 +73,12 @@ COLUMNS: tuple[str, ...] = (
     "path_file",
 )
 
-_INT_COLUMNS = {"operator", "seed", "order", "collisions", "robot_at_fault_collisions", "fallback_count"}
+#: Columns added after the first release, with the value rows of older files get. A ``runs.csv``
+#: whose header is :data:`COLUMNS` without some of these is read (and upgraded on the next append).
+#: Files from before ``drift_model`` existed were made with the frame-rotation model (the only one).
+ADDED_COLUMNS: dict[str, Any] = {"replicate": 0, "drift_model": "frame-rotation"}
+
+_INT_COLUMNS = {"operator", "seed", "replicate", "order", "collisions", "robot_at_fault_collisions", "fallback_count"}
 _STR_COLUMNS = {"study", "scenario", "condition", "controller", "drift_model", "error", "path_file"}
 
 
@@ -92,6 +99,8 @@ def _parse(column: str, text: str) -> Any:
         return text
     if column == "success":
         return text == "True"
+    if text == "" and column in ADDED_COLUMNS:
+        return ADDED_COLUMNS[column]
     if text == "":
         return math.nan
     if column in _INT_COLUMNS:
@@ -121,12 +130,13 @@ def _rank(value: str, order: tuple[str, ...]) -> tuple[int, str]:
 
 
 def plan_order_key(row: Mapping[str, Any]) -> tuple:
-    """Sort key putting rows in the studies' plan order: study, operator, condition, controller, seed.
+    """Sort key putting rows in the studies' plan order: study, replicate, operator, condition, controller, seed.
 
     Independent of the order in which parallel workers finished (the CSV's order).
     """
     return (
         _rank(str(row["study"]), _STUDY_ORDER),
+        int(row.get("replicate", 0)),
         int(row["operator"]),
         _rank(str(row["condition"]), _CONDITION_ORDER),
         _rank(str(row["controller"]), _CONTROLLER_ORDER),
@@ -151,6 +161,13 @@ def _header_error(path: Path, header: list[str]) -> CsvHeaderError:
     return CsvHeaderError(f"{path}: unexpected runs.csv header: {'; '.join(parts)}")
 
 
+def _accepted_header(header: list[str]) -> bool:
+    """True for :data:`COLUMNS` or an older header: :data:`COLUMNS` without some :data:`ADDED_COLUMNS`."""
+    return tuple(header) == tuple(c for c in COLUMNS if c in header) and set(COLUMNS) - set(header) <= set(
+        ADDED_COLUMNS
+    )
+
+
 def _complete_prefix_length(data: bytes) -> int:
     """Byte length of ``data`` up to and including its last newline."""
     return data.rfind(b"\n") + 1
@@ -164,11 +181,12 @@ def read_rows(csv_path: str | os.PathLike[str]) -> list[dict[str, Any]]:
     from them is the same for any number of worker processes.
 
     Returns:
-        Rows as dicts keyed by :data:`COLUMNS`; an empty list if the file does not exist.
+        Rows as dicts keyed by :data:`COLUMNS` (columns an older file lacks get their
+        :data:`ADDED_COLUMNS` value); an empty list if the file does not exist.
 
     Raises:
-        CsvHeaderError: The header is not :data:`COLUMNS`; the message names the file and the
-            missing / unknown columns.
+        CsvHeaderError: The header is neither :data:`COLUMNS` nor an older one; the message names
+            the file and the missing / unknown columns.
     """
     path = Path(csv_path)
     if not path.exists():
@@ -179,14 +197,16 @@ def read_rows(csv_path: str | os.PathLike[str]) -> list[dict[str, Any]]:
     header = next(reader, None)
     if header is None:
         return []
-    if tuple(header) != COLUMNS:
+    if not _accepted_header(header):
         raise _header_error(path, header)
+    defaults = {c: v for c, v in ADDED_COLUMNS.items() if c not in header}
     by_key: dict[tuple, dict[str, Any]] = {}
     for fields in reader:
-        if len(fields) != len(COLUMNS):
+        if len(fields) != len(header):
             continue
         try:
-            row = {c: _parse(c, f) for c, f in zip(COLUMNS, fields, strict=True)}
+            parsed = {c: _parse(c, f) for c, f in zip(header, fields, strict=True)}
+            row = {c: parsed[c] if c in parsed else defaults[c] for c in COLUMNS}
             key = row_key(row)
         except (ValueError, TypeError):
             continue
@@ -194,13 +214,40 @@ def read_rows(csv_path: str | os.PathLike[str]) -> list[dict[str, Any]]:
     return sorted(by_key.values(), key=plan_order_key)
 
 
+def _upgrade_header(path: Path) -> None:
+    """Rewrite an older ``runs.csv`` (header without some :data:`ADDED_COLUMNS`) with :data:`COLUMNS`, atomically.
+
+    Complete rows keep their text; the added columns get their default. No-op for a current file.
+    """
+    with open(path, encoding="utf-8", newline="") as fh:
+        first = fh.readline()
+    header = next(csv.reader([first]), None) if first.endswith("\n") else None
+    if header is None or tuple(header) == COLUMNS or not _accepted_header(header):
+        return
+    data = path.read_bytes()
+    reader = csv.reader(io.StringIO(data[: _complete_prefix_length(data)].decode("utf-8", errors="replace")))
+    next(reader)
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(COLUMNS)
+    for fields in reader:
+        if len(fields) != len(header):
+            continue  # malformed: read_rows would skip it too
+        old = dict(zip(header, fields, strict=True))
+        writer.writerow([old[c] if c in old else _format(ADDED_COLUMNS[c]) for c in COLUMNS])
+    write_bytes_atomic(path, buf.getvalue().encode())
+
+
 def append_row(csv_path: str | os.PathLike[str], row: Mapping[str, Any]) -> None:
     """Append one row to ``runs.csv`` durably (flush + fsync); create it with a header.
 
-    A truncated last line left by an earlier crash is cut off first.
+    A truncated last line left by an earlier crash is cut off first; a file with an older
+    header is first rewritten with the current one (:func:`_upgrade_header`).
     """
     path = Path(csv_path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    if path.exists() and path.stat().st_size:
+        _upgrade_header(path)
     if path.exists():
         size = path.stat().st_size
         with open(path, "rb") as fh:

@@ -1,0 +1,223 @@
+"""Replicated studies: seeds, R = 1 equals the unreplicated study, the "replication" schema, old CSVs."""
+
+from __future__ import annotations
+
+import json
+import math
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+import test_study_fakes as fakes
+
+from bsc_qp.study.cli import main as study_cli
+from bsc_qp.study.design import VALIDATION_CONDITIONS, derive_seed, parse_controllers, plan_dynamic, plan_validation
+from bsc_qp.study.report import build_summary
+from bsc_qp.study.runner import run_study
+from bsc_qp.study.stats import PAPER_HYPOTHESES
+from bsc_qp.study.store import COLUMNS, append_row, read_rows
+
+ROOT = Path(__file__).resolve().parents[1]
+CTRLS = ("qp", "linear", "linear-angular")
+VALIDATION_KEYS = [(h.hypothesis, h.condition, h.metric) for h in PAPER_HYPOTHESES if h.study == "validation"]
+
+
+def _old_seed(study: str, seed: int, op: int, cond: str) -> int:
+    # The formula of the unreplicated study, written out independently of design.py.
+    tag = zlib.crc32(f"{study}:{cond}".encode())
+    return int(np.random.SeedSequence([seed, op, tag]).generate_state(1, dtype=np.uint32)[0] >> 1)
+
+
+def test_replicate_seeds_distinct_deterministic_and_paired():
+    specs = plan_validation(("qp", "linear"), n_operators=4, seed=5, operators_fn=fakes.fake_operators, replicates=3)
+    assert len(specs) == 3 * 4 * (1 + 7 * 2)
+    by_unit: dict[tuple, set[int]] = {}
+    for s in specs:
+        by_unit.setdefault((s.replicate, s.operator, s.condition.name), set()).add(s.seed)
+        assert s.seed == derive_seed("validation", 5, s.operator, s.condition.name, s.replicate)
+    assert all(len(v) == 1 for v in by_unit.values())  # the controller never changes the seed
+    seeds = [next(iter(v)) for v in by_unit.values()]
+    assert len(set(seeds)) == len(seeds) == 3 * 4 * 8  # distinct over replicates, operators, conditions
+    # Replicate 0 is the unreplicated study's formula; later replicates are not.
+    for (rep, op, cond), v in by_unit.items():
+        assert (next(iter(v)) == _old_seed("validation", 5, op, cond)) == (rep == 0)
+    again = plan_validation(("qp", "linear"), n_operators=4, seed=5, operators_fn=fakes.fake_operators, replicates=3)
+    assert [(s.seed, s.order, s.replicate) for s in again] == [(s.seed, s.order, s.replicate) for s in specs]
+    # Each replicate has its own session order, a permutation per operator.
+    orders = {}
+    for s in specs:
+        orders.setdefault((s.replicate, s.operator), {})[s.condition.name] = s.order
+    assert all(sorted(o.values()) == list(range(1, 9)) for o in orders.values())
+    assert any(orders[(0, op)] != orders[(r, op)] for op in range(4) for r in (1, 2))
+    with pytest.raises(ValueError, match="replicates must be an integer >= 1, got 0"):
+        plan_dynamic(("qp",), n_operators=2, seed=0, operators_fn=fakes.fake_operators, replicates=0)
+    with pytest.raises(ValueError, match="replicate must be >= 0"):
+        derive_seed("validation", 0, 0, "bsc", -1)
+
+
+def test_replicates_1_reproduces_the_committed_study_plan():
+    # docs/results/validation/runs.csv was made before replications existed (or with replicate 0):
+    # every one of its seeds and orders is replicate 0's plan.
+    csv = ROOT / "docs" / "results" / "validation" / "runs.csv"
+    if not csv.is_file():
+        pytest.skip("no committed validation study")
+    rows = read_rows(csv)
+    assert rows and all(r["replicate"] == 0 for r in rows)
+    n_ops = max(r["operator"] for r in rows) + 1
+    plan = plan_validation(CTRLS, n_operators=n_ops, seed=0, operators_fn=fakes.fake_operators, replicates=1)
+    planned = {(s.operator, s.condition.name): (s.seed, s.order) for s in plan}
+    for r in rows:
+        assert planned[(r["operator"], r["condition"])] == (r["seed"], r["order"])
+
+
+def _strip(rows):
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+
+
+def test_replicates_1_rows_identical_and_extension_resumes(tmp_path):
+    kw = dict(controllers=("qp",), n_operators=2, seed=3, operators_fn=fakes.fake_operators, report=False)
+    run_study("validation", tmp_path / "plain", episode_fn=fakes.fake_episode, **kw)
+    run_study("validation", tmp_path / "r1", episode_fn=fakes.fake_episode, replicates=1, **kw)
+    plain = read_rows(tmp_path / "plain/runs.csv")
+    assert _strip(plain) == _strip(read_rows(tmp_path / "r1/runs.csv"))
+    assert all(r["replicate"] == 0 for r in plain)
+    # Growing to 3 replicates reuses replicate 0 and runs only the new ones.
+    counting = fakes.Counting()
+    counts = run_study("validation", tmp_path / "r1", episode_fn=counting, replicates=3, **kw)
+    assert counts["skipped"] == len(plain) and counting.calls == 2 * len(plain)
+    rows = read_rows(tmp_path / "r1/runs.csv")
+    assert sorted({r["replicate"] for r in rows}) == [0, 1, 2]
+    assert _strip([r for r in rows if r["replicate"] == 0]) == _strip(plain)
+
+
+def test_csv_without_replicate_column_is_read_and_upgraded(tmp_path):
+    src = ROOT / "docs" / "results" / "validation" / "runs.csv"
+    legacy = [c for c in COLUMNS if c != "replicate"]
+    csv = tmp_path / "runs.csv"
+    if src.is_file() and src.read_text().splitlines()[0].split(",") == legacy:
+        csv.write_text("\n".join(src.read_text().splitlines()[:4]) + "\n")
+    else:  # build an old-style file by hand
+        specs = plan_validation(("qp",), 1, 0, fakes.fake_operators)[:3]
+        lines = [",".join(legacy)]
+        for s in specs:
+            vals = {c: "" for c in legacy} | {
+                "study": s.study, "operator": "0", "scenario": s.scenario, "condition": s.condition.name,
+                "controller": s.controller, "seed": str(s.seed), "order": str(s.order), "success": "True",
+            }
+            lines.append(",".join(vals[c] for c in legacy))
+        csv.write_text("\n".join(lines) + "\n")
+    old = read_rows(csv)
+    assert len(old) == 3 and all(r["replicate"] == 0 for r in old)
+    append_row(csv, {c: "" for c in COLUMNS} | {"study": "x", "operator": 1, "seed": 2, "condition": "c",
+                                                "controller": "qp", "replicate": 4})
+    assert csv.read_text().splitlines()[0].split(",") == list(COLUMNS)
+    new = read_rows(csv)
+    assert len(new) == 4 and [r["replicate"] for r in new if r["study"] == "x"] == [4]
+    assert _strip([r for r in new if r["study"] != "x"]) == _strip(old)
+
+
+@pytest.fixture(scope="module")
+def replicated(tmp_path_factory):
+    """A small replicated validation study with fakes: --operators 6 --replicates 3, three controllers."""
+    out = tmp_path_factory.mktemp("replicated")
+    run_study(
+        "validation", out, controllers=CTRLS, n_operators=6, seed=0, operators_fn=fakes.fake_operators,
+        episode_fn=fakes.fake_episode, replicates=3, report=False,
+    )
+    rows = read_rows(out / "runs.csv")
+    return rows, build_summary(rows)
+
+
+def test_replication_records_schema_for_every_controller_and_hypothesis(replicated):
+    rows, summary = replicated
+    assert len(rows) == 3 * 6 * (1 + 7 * 3)
+    records = summary["replication"]
+    keys = {(r["controller"], r["hypothesis"], r["condition"], r["metric"]) for r in records}
+    assert keys == {(c, h, cond, m) for c in CTRLS for h, cond, m in VALIDATION_KEYS}
+    assert len(records) == len(CTRLS) * 12
+    paper = {(h.condition, h.metric): h.paper_p < 0.05 for h in PAPER_HYPOTHESES if h.study == "validation"}
+    for r in records:
+        assert r["metric"] in ("time_s", "distance_m")
+        assert r["condition"] in {c.name for c in VALIDATION_CONDITIONS}
+        assert isinstance(r["paper_rejects"], bool) and r["paper_rejects"] == paper[(r["condition"], r["metric"])]
+        assert isinstance(r["replicates"], int) and r["replicates"] == 3
+        assert 0.0 <= r["rejection_rate"] <= 1.0 and 0.0 <= r["holm_rejection_rate"] <= r["rejection_rate"]
+        assert isinstance(r["median_effect"], float)
+        lo, hi = r["median_effect_ci95"]
+        assert lo <= r["median_effect"] <= hi
+    assert summary["studies"]["validation"]["replication"] == records
+    json.dumps(summary, allow_nan=False)  # strict JSON
+
+
+def test_replication_numbers_recomputed_from_rows(replicated):
+    rows, summary = replicated
+    rec = next(
+        r for r in summary["replication"] if r["controller"] == "linear" and r["condition"] == "delay_1.0"
+        and r["metric"] == "time_s"
+    )
+    # Median effect: every operator x replicate difference delay_1.0 - bsc of linear's runs.
+    val = {(r["replicate"], r["operator"], r["condition"]): r["time_s"] for r in rows if r["controller"] == "linear"}
+    diffs = [val[(k, o, "delay_1.0")] - val[(k, o, "bsc")] for k in range(3) for o in range(6)]
+    assert rec["median_effect"] == pytest.approx(float(np.median(diffs)), abs=1e-12)
+    # Rejection rate: the share of replicates whose test rejects, from the per-replicate tests.
+    per = [
+        t for rep in summary["studies"]["validation"]["replicate_tests"] for t in rep["tests"]
+        if t["kind"] == "hypothesis" and t["controller"] == "linear" and t["condition"] == "delay_1.0"
+        and t["metric"] == "time_s"
+    ]
+    assert len(per) == 3
+    assert rec["rejection_rate"] == pytest.approx(sum(t["rejected"] for t in per) / 3)
+    # Holm within a replicate: family = every finite test of the replicate.
+    rep0 = summary["studies"]["validation"]["replicate_tests"][0]
+    finite = [t for t in rep0["tests"] if t["p_value"] is not None]
+    assert rep0["family_size"] == len(finite) == 36 + 2 * 7 * 8
+    assert all(t["p_holm"] >= t["p_value"] - 1e-15 for t in finite)
+
+
+def test_summary_is_deterministic_and_r1_keeps_todays_hypotheses(replicated, tmp_path):
+    rows, summary = replicated
+    assert build_summary(rows) == summary
+    one = build_summary([r for r in rows if r["replicate"] == 0])
+    first = summary["studies"]["validation"]["paper_hypotheses"]
+    assert one["studies"]["validation"]["paper_hypotheses"] == first
+    assert one["studies"]["validation"]["replicates"] == 1
+    assert all(r["replicates"] == 1 for r in one["replication"])
+
+
+def test_replicated_dynamic_records_both_pair_selections(tmp_path):
+    run_study(
+        "dynamic", tmp_path, controllers=("qp", "linear"), n_operators=6, seed=1, operators_fn=fakes.fake_operators,
+        episode_fn=fakes.fake_episode, replicates=2, report=False,
+    )
+    summary = build_summary(read_rows(tmp_path / "runs.csv"))
+    recs = [r for r in summary["replication"] if r["study"] == "dynamic"]
+    assert {(r["controller"], r["scenario"], r["pairs"]) for r in recs} == {
+        (c, s, p) for c in ("qp", "linear") for s in ("construction", "lab") for p in ("finished_both", "all")
+    }
+    assert all(r["metric"] == "time_s" and r["condition"] == "bsc" and r["baseline"] == "manual" for r in recs)
+
+
+def test_cli_replicates_option_and_any_simulator_controller(tmp_path, capsys):
+    assert study_cli(["study", "validation", "--replicates", "0", "--out", str(tmp_path)]) == 2
+    assert "--replicates must be >= 1, got 0" in capsys.readouterr().err
+    sim = pytest.importorskip("bsc_qp.sim.controllers")
+    for name in sim.CONTROLLERS:
+        if name != "manual":  # the manual condition's own controller
+            assert parse_controllers(name) == (name,)
+    with pytest.raises(ValueError, match="autonomy"):
+        parse_controllers("qp,lqr")
+
+
+def test_report_shows_replication_tables(replicated, tmp_path):
+    from bsc_qp.study.report import render_markdown
+
+    rows, summary = replicated
+    text = render_markdown(summary, {})
+    assert "### Replications (3 replicates" in text
+    assert "rejection rate (raw)" in text and "rejection rate (Holm)" in text
+    assert "p (Holm)" in text and "median diff [95 % CI]" in text
+    assert "between" in text and "within" in text
+    assert "Warning: too few pairs" not in text  # 6 operators can reject
+    assert math.isfinite(summary["studies"]["validation"]["spread"][0]["time_s_mean"])
+
