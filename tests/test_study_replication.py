@@ -93,7 +93,7 @@ def test_replicates_1_rows_identical_and_extension_resumes(tmp_path):
 
 def test_csv_without_replicate_column_is_read_and_upgraded(tmp_path):
     src = ROOT / "docs" / "results" / "validation" / "runs.csv"
-    legacy = [c for c in COLUMNS if c != "replicate"]
+    legacy = [c for c in COLUMNS if c not in ("replicate", "drift_model")]  # the header before both existed
     csv = tmp_path / "runs.csv"
     if src.is_file() and src.read_text().splitlines()[0].split(",") == legacy:
         csv.write_text("\n".join(src.read_text().splitlines()[:4]) + "\n")
@@ -108,7 +108,7 @@ def test_csv_without_replicate_column_is_read_and_upgraded(tmp_path):
             lines.append(",".join(vals[c] for c in legacy))
         csv.write_text("\n".join(lines) + "\n")
     old = read_rows(csv)
-    assert len(old) == 3 and all(r["replicate"] == 0 for r in old)
+    assert len(old) == 3 and all(r["replicate"] == 0 and r["drift_model"] == "frame-rotation" for r in old)
     append_row(csv, {c: "" for c in COLUMNS} | {"study": "x", "operator": 1, "seed": 2, "condition": "c",
                                                 "controller": "qp", "replicate": 4})
     assert csv.read_text().splitlines()[0].split(",") == list(COLUMNS)
@@ -221,3 +221,21 @@ def test_report_shows_replication_tables(replicated, tmp_path):
     assert "Warning: too few pairs" not in text  # 6 operators can reject
     assert math.isfinite(summary["studies"]["validation"]["spread"][0]["time_s_mean"])
 
+
+
+def test_drift_model_option_keeps_seeds_and_guards_the_folder(tmp_path, capsys):
+    pytest.importorskip("bsc_qp.sim.disturbances")
+    kw = dict(n_operators=2, seed=1, operators_fn=fakes.fake_operators)
+    gyro = plan_validation(("qp",), **kw)
+    frame = plan_validation(("qp",), drift_model="frame-rotation", **kw)
+    assert {s.condition.drift_model for s in frame} == {"frame-rotation"}
+    assert [s.seed for s in frame] == [s.seed for s in gyro]  # paired across drift models
+    with pytest.raises(ValueError, match="gyro-bias"):
+        plan_dynamic(("qp",), drift_model="wobble", **kw)
+    run_kw = dict(kw, controllers=("qp",), episode_fn=fakes.fake_episode, report=False)
+    run_study("validation", tmp_path, drift_model="frame-rotation", **run_kw)
+    assert {r["drift_model"] for r in read_rows(tmp_path / "runs.csv")} == {"frame-rotation"}
+    with pytest.raises(ValueError, match="drift model frame-rotation"):
+        run_study("validation", tmp_path, drift_model="gyro-bias", **run_kw)
+    assert study_cli(["study", "dynamic", "--drift-model", "wobble", "--out", str(tmp_path / "x")]) == 2
+    assert "unknown drift model 'wobble'" in capsys.readouterr().err

@@ -47,6 +47,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
             retry_errors=args.retry_errors,
             replicates=args.replicates,
+            drift_model=args.drift_model,
         )
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -97,6 +98,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=int,
         default=1,
         help="independent replications: same operators, new run seeds (default 1 = the paper's single study)",
+    )
+    p.add_argument(
+        "--drift-model",
+        default=None,
+        help="odometry drift model of every condition: gyro-bias or frame-rotation (default: the study's, "
+        "gyro-bias); run seeds do not depend on it, so two folders with different models are paired",
     )
     p.add_argument("--retry-errors", action="store_true", help="redo runs recorded with an error")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

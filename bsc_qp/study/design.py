@@ -39,6 +39,7 @@ each replicate (the seed never depends on the controller).
 
 from __future__ import annotations
 
+import dataclasses
 import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -59,6 +60,7 @@ __all__ = [
     "plan_dynamic",
     "plan_validation",
     "parse_controllers",
+    "with_drift_model",
     "expand_controllers",
 ]
 
@@ -238,6 +240,21 @@ def expand_controllers(condition: Condition, controllers: Sequence[str]) -> tupl
     return ("manual",) if condition.manual else tuple(controllers)
 
 
+def with_drift_model(conditions: Sequence[Condition], drift_model: str | None) -> tuple[Condition, ...]:
+    """The conditions with their odometry drift model set (None = keep each condition's own).
+
+    Raises:
+        ValueError: ``drift_model`` is not one of ``bsc_qp.sim.disturbances.DRIFT_MODELS`` (listed).
+    """
+    if drift_model is None:
+        return tuple(conditions)
+    from bsc_qp.sim.disturbances import DRIFT_MODELS  # lazy: study -> sim dependency
+
+    if drift_model not in DRIFT_MODELS:
+        raise ValueError(f"unknown drift model {drift_model!r}; choose from {list(DRIFT_MODELS)}")
+    return tuple(dataclasses.replace(c, drift_model=drift_model) for c in conditions)
+
+
 def _check_replicates(replicates: int) -> int:
     if isinstance(replicates, bool) or int(replicates) != replicates or replicates < 1:
         raise ValueError(f"replicates must be an integer >= 1, got {replicates!r}")
@@ -299,6 +316,7 @@ def plan_validation(
     operators_fn: Callable[[int, int], Sequence[Any]] | None = None,
     scenario: str = "doorway",
     replicates: int = 1,
+    drift_model: str | None = None,
 ) -> list[RunSpec]:
     """Plan the validation study (paper Sec. IV): ``n_operators`` x 8 conditions on ``doorway``.
 
@@ -309,15 +327,17 @@ def plan_validation(
         operators_fn: Operator population sampler; default ``bsc_qp.sim.operators.sample_operators``.
         scenario: Scenario name.
         replicates: Replications (same operators, new run seeds); 1 = the paper's single study.
+        drift_model: Odometry drift model of every condition; None = :class:`Condition`'s default.
+            The run seeds do not depend on it, so two drift models are compared on paired runs.
 
     Returns:
         Run specs; ``replicates * n_operators * (1 + 7 * len(controllers))`` of them.
 
     Raises:
-        ValueError: ``replicates`` is not an integer >= 1.
+        ValueError: ``replicates`` is not an integer >= 1, or an unknown ``drift_model``.
     """
+    conds = with_drift_model(VALIDATION_CONDITIONS, drift_model)
     ops = (operators_fn or _default_operators)(n_operators, seed)
-    conds = VALIDATION_CONDITIONS
     return _plan("validation", [scenario] * n_operators, conds, controllers, seed, ops, replicates)
 
 
@@ -329,24 +349,25 @@ def plan_dynamic(
     delay_range_s: tuple[float, float] = DYNAMIC_DELAY_RANGE_S,
     drift_rad_per_s: float = DYNAMIC_DRIFT_RAD_PER_S,
     replicates: int = 1,
+    drift_model: str | None = None,
 ) -> list[RunSpec]:
     """Plan the dynamic study (paper Sec. V): manual vs BSC in ``construction`` and ``lab``.
 
     The first ``ceil(n/2)`` operators drive in ``construction``, the rest in ``lab``
     (paper: 7 + 7). Each run has its own seed, so the scenario's randomised obstacles and
     people are placed anew per run ("obstacle locations changed across tests").
-    ``replicates`` as in :func:`plan_validation`.
+    ``replicates`` and ``drift_model`` as in :func:`plan_validation`.
 
     Returns:
         Run specs; ``replicates * n_operators * (1 + len(controllers))`` of them.
 
     Raises:
-        ValueError: ``replicates`` is not an integer >= 1.
+        ValueError: ``replicates`` is not an integer >= 1, or an unknown ``drift_model``.
     """
+    conds = with_drift_model(dynamic_conditions(delay_range_s, drift_rad_per_s), drift_model)
     ops = (operators_fn or _default_operators)(n_operators, seed)
     n_construction = (n_operators + 1) // 2
     scenarios = ["construction"] * n_construction + ["lab"] * (n_operators - n_construction)
-    conds = dynamic_conditions(delay_range_s, drift_rad_per_s)
     return _plan("dynamic", scenarios, conds, controllers, seed, ops, replicates)
 
 

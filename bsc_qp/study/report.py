@@ -198,6 +198,7 @@ def build_summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
             "scenarios": _ordered_unique([r["scenario"] for r in rs], []),
             "conditions": _ordered_unique([r["condition"] for r in rs], _CONDITION_ORDER),
             "controllers": ctrls,
+            "drift_models": sorted({str(r["drift_model"]) for r in rs}),
             "errors": [
                 {k: r[k] for k in ("replicate", "operator", "condition", "controller", "seed", "error")}
                 for r in rs
@@ -242,7 +243,8 @@ def render_markdown(summary: Mapping[str, Any], figures: Mapping[str, Sequence[s
         lines += ["", f"## Study: {study}", ""]
         lines += [
             f"{s['operators']} simulated operators, scenarios {', '.join(s['scenarios'])}, conditions "
-            f"{', '.join(s['conditions'])}, BSC controllers {', '.join(s['controllers']) or '-'}; "
+            f"{', '.join(s['conditions'])}, BSC controllers {', '.join(s['controllers']) or '-'}, odometry drift "
+            f"model {', '.join(s['drift_models'])}; "
             f"{s['n_runs']} runs, {len(s['errors'])} raised an error"
             + (f"; {s['replicates']} replicates (same operators, new run seeds)." if s["replicates"] > 1 else "."),
             *small_n_warning(s),

@@ -425,6 +425,7 @@ def run_study(
     retry_errors: bool = False,
     report: bool = True,
     replicates: int = 1,
+    drift_model: str | None = None,
 ) -> dict[str, int]:
     """Plan, execute (resuming) and report one of the paper's studies.
 
@@ -448,22 +449,25 @@ def run_study(
         Counts from :func:`execute_runs`.
 
     Raises:
-        ValueError: Unknown study or controller, ``replicates < 1``, or ``out_dir`` holds runs
-            of this study made with another seed (mixing them would break the pairing).
+        ValueError: Unknown study, controller or drift model, ``replicates < 1``, or ``out_dir``
+            holds runs of this study made with another seed or drift model (mixing them would break
+            the pairing, and the resume key would take one for the other).
     """
     controllers = parse_controllers(controllers)
+    kw: dict[str, Any] = {"replicates": replicates, "drift_model": drift_model}
     if study == "validation":
-        specs = plan_validation(controllers, n_operators or 12, seed, operators_fn, replicates=replicates)
+        specs = plan_validation(controllers, n_operators or 12, seed, operators_fn, **kw)
     elif study == "dynamic":
-        specs = plan_dynamic(controllers, n_operators or 14, seed, operators_fn, replicates=replicates)
+        specs = plan_dynamic(controllers, n_operators or 14, seed, operators_fn, **kw)
     else:
         raise ValueError(f"unknown study {study!r}; choose from {list(STUDIES)}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     planned = {(s.replicate, s.operator, s.condition.name): s.seed for s in specs}
+    existing = read_rows(out / CSV_NAME)
     clash = [
         r
-        for r in read_rows(out / CSV_NAME)
+        for r in existing
         if r["study"] == study
         and planned.get((r["replicate"], r["operator"], r["condition"]), r["seed"]) != r["seed"]
     ]
@@ -471,6 +475,13 @@ def run_study(
         raise ValueError(
             f"{out / CSV_NAME} already holds {len(clash)} {study} runs made with another study seed; "
             "use another output folder"
+        )
+    models = {s.condition.drift_model for s in specs}
+    other_model = sorted({str(r["drift_model"]) for r in existing if r["study"] == study} - models)
+    if other_model:
+        raise ValueError(
+            f"{out / CSV_NAME} already holds {study} runs made with drift model {', '.join(other_model)}, "
+            f"not {', '.join(sorted(models))}; use another output folder"
         )
     ops_path = out / "operators.json"
     ops_all = json.loads(ops_path.read_text()) if ops_path.exists() else {}
