@@ -208,3 +208,24 @@ def test_cli_run_bag_and_errors(tmp_path, capsys):
         main(["run", "--bag", str(tmp_path / "run.txt")])
     assert ".mcap" in capsys.readouterr().err
     assert main(["replay-bag", str(tmp_path / "missing.mcap")]) == 2
+
+
+def test_study_keeps_a_bag_per_run(tmp_path):
+    """``bsc-qp study ... --bags DIR``: the study's episode function also writes each run's bag."""
+    import pickle
+
+    from bsc_qp.bags.study import BaggingEpisode
+    from bsc_qp.study.cli import _bagging_episode
+
+    fn = pickle.loads(pickle.dumps(BaggingEpisode(tmp_path / "bags")))  # goes to worker processes
+    # called the way bsc_qp.study.runner.run_one calls its episode function
+    rec = fn("doorway", "qp", operator=None, disturbance=Disturbance(delay_s=0.5), seed=7, record_series=True)
+    bag = fn.path_for("doorway", "qp", 7)
+    assert bag.exists() and bag.name == "doorway_qp_seed7.mcap"
+    _, msgs = read_mcap(bag)
+    assert set(msgs) == set(TOPICS) and len(msgs["/cmd_vel"]) == len(rec.series["t"])
+    from bsc_qp.cli import build_parser
+
+    args = build_parser().parse_args(["study", "validation", "--bags", str(tmp_path / "b2")])
+    assert isinstance(_bagging_episode(args), BaggingEpisode)
+    assert _bagging_episode(build_parser().parse_args(["study", "validation"])) is None

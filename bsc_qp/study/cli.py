@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 __all__ = ["register", "main"]
 
@@ -48,6 +48,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
             retry_errors=args.retry_errors,
             replicates=args.replicates,
             drift_model=args.drift_model,
+            episode_fn=_bagging_episode(args),
         )
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -60,6 +61,15 @@ def _cmd_study(args: argparse.Namespace) -> int:
         f"{out}/runs.csv; report: {out}/report.md"
     )
     return 0
+
+
+def _bagging_episode(args: argparse.Namespace) -> Callable[..., object] | None:
+    """``--bags DIR``: an episode function that also writes each run as a ROS bag (None: the simulator's)."""
+    if getattr(args, "bags", None) is None:
+        return None
+    from ..bags.study import BaggingEpisode
+
+    return BaggingEpisode(args.bags)
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
@@ -107,6 +117,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--retry-errors", action="store_true", help="redo runs recorded with an error")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--bags", default=None, metavar="DIR",
+                   help="also keep each run as a ROS 2 MCAP bag in DIR (<scenario>_<controller>_seed<seed>.mcap)")
     p.set_defaults(func=_cmd_study)
 
     r = subparsers.add_parser(
