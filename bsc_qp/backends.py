@@ -9,7 +9,8 @@ persistent backends set up once and only update data afterwards.
   measured ~5-7 us per solve on this machine.
 * ``"osqp"``: OSQP's own object with a dense sparsity pattern, ``update()`` of
   the values, warm start, eps 1e-7 and solution polishing (so it agrees with
-  DAQP to ~1e-8; at its defaults OSQP is off by ~1e-2).
+  DAQP to ~1e-7; at its defaults OSQP is off by ~1e-2), and a fixed-rho retry
+  for the few ticks that adaptive rho does not solve (see :class:`OsqpBackend`).
 * ``"casadi"``: CasADi's ``conic`` interface to DAQP (or ``"casadi:PLUGIN"``,
   e.g. ``casadi:qpoases``), called through ``Function.buffer()`` on
   preallocated column-major arrays: no Python-side conversion per call.
@@ -138,63 +139,88 @@ class DaqpBackend(QPBackend):
 
 
 class OsqpBackend(QPBackend):
-    """OSQP's own solver object, set up once, values updated each tick, warm started.
+    """OSQP's own solver objects, set up once, values updated each tick, warm started.
+
+    Measured on 20,000 ordinary ticks against DAQP (``benchmarks/bench_osqp.py``): with
+    OSQP's adaptive rho and eps 1e-7, about 6 ticks in 1,000 end with
+    ``maximum_iterations_reached`` even after 50,000 iterations (ADMM crawls on some active
+    sets of the barrier rows with the slack's 1e3 linear cost). Those ticks solve with a
+    fixed ``rho = 0.1`` (all of 67 collected ones; ``rho = 1`` solves 65), which is slower
+    on ordinary ticks. So each tick is first solved with adaptive rho (capped at
+    ``max_iter``), and only a tick that this does not solve is solved again, from the same
+    data, by a solver with fixed rho 0.1, then 1.0 (``retry_max_iter`` each). All use
+    eps 1e-7 and solution polishing, so an accepted answer agrees with DAQP to ~1e-6
+    (~1e-14 when the polish succeeds). Measured: 0 fallbacks in 20,000 ordinary ticks.
 
     Args:
-        eps: Absolute and relative tolerance; with polishing the answer is exact to ~1e-9.
-        max_iter: Iteration cap.
+        eps: Absolute and relative tolerance.
+        max_iter: Iteration cap of the first (adaptive-rho) attempt.
+        retry_max_iter: Iteration cap of each fixed-rho retry (0: no retry).
+        **settings: Any other OSQP setting, for both solvers.
     """
 
     name = "osqp"
 
-    def __init__(self, eps: float = 1e-7, max_iter: int = 50000, **settings: Any) -> None:
+    def __init__(self, eps: float = 1e-7, max_iter: int = 4000, retry_max_iter: int = 50000,
+                 **settings: Any) -> None:
         import osqp
         import scipy.sparse as sp
 
         self._osqp = osqp
         self._sp = sp
-        self._solver: Any = None
         self._shape: tuple[int, int, int] | None = None
-        self._settings = dict(
-            eps_abs=eps, eps_rel=eps, max_iter=max_iter, polishing=True, polish_refine_iter=10, verbose=False
-        )
-        self._settings.update(settings)
+        base = dict(eps_abs=eps, eps_rel=eps, polishing=True, polish_refine_iter=10, verbose=False)
+        self._settings = [{**base, "max_iter": max_iter, **settings}]
+        if retry_max_iter > 0:
+            for rho in (0.1, 1.0):
+                self._settings.append({**base, "max_iter": retry_max_iter, "adaptive_rho": False, "rho": rho,
+                                       **settings})
+        self._solvers: list[Any] = []
+        self._fresh: list[bool] = []
+
+    def _pattern(self, P: np.ndarray, M: np.ndarray) -> None:
+        n, m = P.shape[0], M.shape[0]
+        iu = np.triu_indices(n)
+        order = np.lexsort((iu[0], iu[1]))  # column-major order of the upper triangle, as CSC stores it
+        self._pr, self._pc = iu[0][order], iu[1][order]
+        rr, cc = np.meshgrid(np.arange(m), np.arange(n), indexing="ij")
+        self._ar, self._ac = rr.ravel(order="F"), cc.ravel(order="F")
+
+    def _run(self, k: int, P: np.ndarray, q: np.ndarray, M: np.ndarray, lo: np.ndarray, up: np.ndarray) -> Any:
+        Px, Ax = P[self._pr, self._pc], M[self._ar, self._ac]
+        if self._solvers[k] is None:
+            sp = self._sp
+            Pm = sp.csc_matrix((Px, (self._pr, self._pc)), shape=P.shape)
+            Am = sp.csc_matrix((Ax, (self._ar, self._ac)), shape=M.shape)
+            Pm.data, Am.data = Px.copy(), Ax.copy()  # keep explicit zeros in the pattern
+            self._solvers[k] = self._osqp.OSQP()
+            self._solvers[k].setup(Pm, q, Am, lo, up, **self._settings[k])
+        else:
+            self._solvers[k].update(q=q, l=lo, u=up, Px=Px, Ax=Ax)
+        return self._solvers[k].solve(raise_error=False)
 
     def solve(
         self, P: np.ndarray, q: np.ndarray, G: np.ndarray, h: np.ndarray, A: np.ndarray, b: np.ndarray
     ) -> tuple[np.ndarray | None, str, float]:
-        n = P.shape[0]
         me, mi = A.shape[0], G.shape[0]
-        shape = (n, me, mi)
+        shape = (P.shape[0], me, mi)
         M = np.vstack((A, G))
         lo = np.concatenate((b, np.full(mi, -np.inf)))
         up = np.concatenate((b, h))
         t0 = time.perf_counter()
         if shape != self._shape:
-            sp = self._sp
-            iu = np.triu_indices(n)
-            # column-major order of the upper triangle, as CSC stores it
-            order = np.lexsort((iu[0], iu[1]))
-            self._pr, self._pc = iu[0][order], iu[1][order]
-            Pm = sp.csc_matrix((P[self._pr, self._pc], (self._pr, self._pc)), shape=(n, n))
-            rr, cc = np.meshgrid(np.arange(me + mi), np.arange(n), indexing="ij")
-            self._ar, self._ac = rr.ravel(order="F"), cc.ravel(order="F")
-            Am = sp.csc_matrix((M[self._ar, self._ac], (self._ar, self._ac)), shape=(me + mi, n))
-            # keep explicit zeros in the pattern
-            Pm.data = P[self._pr, self._pc].copy()
-            Am.data = M[self._ar, self._ac].copy()
-            self._solver = self._osqp.OSQP()
-            self._solver.setup(Pm, q, Am, lo, up, **self._settings)
+            self._pattern(P, M)
+            self._solvers = [None] * len(self._settings)
             self._shape = shape
-        else:
-            self._solver.update(q=q, l=lo, u=up, Px=P[self._pr, self._pc], Ax=M[self._ar, self._ac])
-        res = self._solver.solve(raise_error=False)
-        dt = time.perf_counter() - t0
-        status = str(res.info.status).lower().replace(" ", "_")
-        if res.info.status_val not in (1,) or res.x is None or not np.all(np.isfinite(res.x)):
-            self._shape = None
-            return None, status, dt
-        return np.asarray(res.x, dtype=float), status, dt
+        status = "no_attempt"
+        for k in range(len(self._settings)):
+            res = self._run(k, P, q, M, lo, up)
+            status = str(res.info.status).lower().replace(" ", "_")
+            if res.info.status_val == 1 and res.x is not None and np.all(np.isfinite(res.x)):
+                label = "optimal" if k == 0 else "optimal (fixed-rho retry)"
+                return np.asarray(res.x, dtype=float), label, time.perf_counter() - t0
+            self._solvers[k] = None  # a failed solver starts cold next time
+        return None, status, time.perf_counter() - t0
 
 
 class CasadiBackend(QPBackend):

@@ -262,7 +262,9 @@ class BlendedQPController(SharedController):
             if not robot.is_within_limits(u, u_prev, dt, tol=_ROW_TOL):
                 why = f"QP backend {self.backend_name!r} answer breaks the limits ({status})"
                 return self._brake_result(ctx, "solver_inaccurate", why, t_solve, stages)
-            u = robot.saturate(u, u_prev, dt)  # remove round-off beyond the limits
+            # a solver tolerance beyond the limits: the smallest move that removes it
+            nudged = robot.nudge_into_limits(u, u_prev, dt)
+            u = nudged if nudged is not None else robot.saturate(u, u_prev, dt)
         labels, sr = qp.ineq_labels, qp.slack_row
         active = tuple([labels[i] for i, g in enumerate(gap) if g <= _ACTIVE_TOL and i != sr])
         slack = max(xl[3], 0.0)

@@ -219,6 +219,29 @@ class RobotModel:
         t = float(np.clip(np.min(t_row), 0.0, 1.0))
         return prev + t * (target - prev)
 
+    def nudge_into_limits(self, u: np.ndarray, u_prev: np.ndarray, dt: float, max_moves: int = 8) -> np.ndarray | None:
+        """Remove a tiny excess over the limits (a solver's tolerance) by the smallest moves.
+
+        Projects ``u`` onto the most violated speed, wheel or acceleration row, a few
+        times (alternating projections converge at once for excesses of ~1e-7); unlike
+        :meth:`saturate`, which pulls back along the segment to ``u_prev`` and can move
+        the command far when that segment runs along a face, this moves it by about the
+        excess. Returns None when the rows do not all hold (to 1e-12) after ``max_moves``.
+        """
+        Gv, hv, _ = self.velocity_rows()
+        Ga, ha, _ = self.acceleration_rows(self.clamp_to_velocity_limits(u_prev), dt)
+        G = np.vstack((Gv, Ga))
+        h = np.concatenate((hv, ha)) - 1e-13  # aim a hair inside
+        norms = np.einsum("ij,ij->i", G, G)
+        x = np.asarray(u, dtype=float).copy()
+        for _ in range(max_moves):
+            excess = G @ x - h
+            i = int(np.argmax(excess))
+            if excess[i] <= 1e-13:
+                return x
+            x -= (excess[i] / norms[i]) * G[i]
+        return x if float(np.max(G @ x - h)) <= 1e-12 else None
+
     def brake(self, u_prev: np.ndarray, dt: float) -> np.ndarray:
         """Decelerate toward zero as fast as the acceleration limits allow."""
         prev = self.clamp_to_velocity_limits(u_prev)
