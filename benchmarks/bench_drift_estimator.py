@@ -10,6 +10,16 @@ median with the spread of batch medians (the machine is shared: quote the quiete
 ``benchmarks/results/bench_drift_estimator.json``.
 
     python benchmarks/bench_drift_estimator.py [--batches 7] [--seconds 30]
+
+``--episodes`` instead measures what the compensation does in closed loop: the lab under the
+paper's second study's faults (0.5-1.5 s input and visual delay) and 0.1 rad/s gyro-bias drift,
+``run_episode(..., drift_compensation=True)`` against off, on held-out seeds (201, 202, ...; not
+used to tune anything), for ``qp`` and ``qp:adaptive``. Reports success, time, stall, robot-at-fault
+collisions, the navigation pose's worst position error against the truth, and the final bias
+estimate against the true bias; writes ``benchmarks/results/drift_compensation.json`` and a
+picture ``drift_compensation.png``.
+
+    python benchmarks/bench_drift_estimator.py --episodes 8
 """
 
 from __future__ import annotations
@@ -72,11 +82,122 @@ def one_batch(inputs) -> dict[str, list[float]]:
     return times
 
 
+def one_episode(controller: str, seed: int, on: bool, drift: float) -> dict:
+    """One lab episode; metrics plus the navigation pose's error and the estimate per tick."""
+    from bsc_qp.sim import Disturbance
+    from bsc_qp.sim.episode import Episode
+
+    dist = Disturbance(drift_rad_per_s=drift, delay_range_s=(0.5, 1.5), visual_delay_range_s=(0.5, 1.5))
+    ep = Episode("lab", controller, disturbance=dist, seed=seed, drift_compensation=on)
+    t, err = [], []
+    while not ep.finished:
+        tick = ep.tick()
+        nav = ep.compensation.estimator.last.corrected if ep.compensation is not None else tick.odom_pose
+        t.append(tick.t)
+        err.append(math.hypot(nav.x - tick.true_pose.x, nav.y - tick.true_pose.y))
+    m = ep.record().metrics
+    out = {"controller": controller, "seed": seed, "compensation": on, "success": bool(m["success"]),
+           "time_s": float(m["time_s"]), "stalled_s": float(m["stalled_s"]),
+           "robot_at_fault_collisions": int(m["robot_at_fault_collisions"]),
+           "max_pose_error_m": float(max(err)), "t": t, "pose_error_m": err}
+    if ep.compensation is not None:
+        out.update({f"est_{k}": v for k, v in ep.compensation.summary().items()})
+        out["bias_series"] = ep.compensation.history["bias_rad_per_s"]
+        out["bias_std_series"] = ep.compensation.history["bias_std_rad_per_s"]
+    return out
+
+
+def episodes(n: int, drift: float = 0.1) -> None:
+    """Closed-loop comparison, compensation on vs off (see the module docstring)."""
+    seeds = [201 + i for i in range(n)]
+    runs = []
+    for controller in ("qp", "qp:adaptive"):
+        for seed in seeds:
+            for on in (False, True):
+                r = one_episode(controller, seed, on, drift)
+                runs.append(r)
+                est = f" bias {r['est_bias_rad_per_s']:+.4f}+-{r['est_bias_std_rad_per_s']:.4f}" if on else ""
+                print(f"{controller:<12} seed {seed} comp {'on ' if on else 'off'}: success {r['success']!s:<5} "
+                      f"time {r['time_s']:6.1f} s stall {r['stalled_s']:5.1f} s at-fault "
+                      f"{r['robot_at_fault_collisions']} max pose err {r['max_pose_error_m']:5.2f} m{est}", flush=True)
+    table = {}
+    for controller in ("qp", "qp:adaptive"):
+        for on in (False, True):
+            rs = [r for r in runs if r["controller"] == controller and r["compensation"] == on]
+            table[f"{controller} comp={'on' if on else 'off'}"] = {
+                "success": sum(r["success"] for r in rs), "runs": len(rs),
+                "median_time_s": float(np.median([r["time_s"] for r in rs])),
+                "median_stalled_s": float(np.median([r["stalled_s"] for r in rs])),
+                "runs_with_stall": sum(r["stalled_s"] > 0 for r in rs),
+                "robot_at_fault_collisions": sum(r["robot_at_fault_collisions"] for r in rs),
+                "median_max_pose_error_m": float(np.median([r["max_pose_error_m"] for r in rs])),
+            }
+    on_runs = [r for r in runs if r["compensation"]]
+    errs = np.array([r["est_bias_rad_per_s"] - drift for r in on_runs])
+    print(f"\n{'condition':<24}{'success':>9}{'med time s':>12}{'med stall s':>13}{'stalled':>9}{'at-fault':>10}"
+          f"{'med max pose err m':>20}")
+    for k, v in table.items():
+        print(f"{k:<24}{v['success']:>5}/{v['runs']:<3}{v['median_time_s']:>12.1f}{v['median_stalled_s']:>13.1f}"
+              f"{v['runs_with_stall']:>9}{v['robot_at_fault_collisions']:>10}{v['median_max_pose_error_m']:>20.2f}")
+    print(f"final bias estimate - true ({drift} rad/s) over {len(errs)} runs: median {np.median(errs):+.4f}, "
+          f"max |err| {np.max(np.abs(errs)):.4f} rad/s")
+    RESULTS.mkdir(exist_ok=True)
+    slim = [{k: v for k, v in r.items() if not isinstance(v, list)} for r in runs]
+    (RESULTS / "drift_compensation.json").write_text(json.dumps(
+        {"meta": {"scenario": "lab", "drift_rad_per_s": drift, "drift_model": "gyro-bias",
+                  "delay_range_s": [0.5, 1.5], "visual_delay_range_s": [0.5, 1.5], "seeds": seeds},
+         "table": table, "runs": slim}, indent=2))
+    plot(runs, drift, RESULTS / "drift_compensation.png")
+
+
+def plot(runs: list[dict], drift: float, path: Path) -> None:
+    """Bias estimate vs time (every run), navigation pose error on vs off, time on vs off per seed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 3, figsize=(15, 4.2))
+    for r in runs:
+        if r["compensation"]:
+            ax[0].plot(r["t"], r["bias_series"], lw=0.8, color="tab:blue", alpha=0.6)
+    ax[0].axhline(drift, color="k", ls="--", lw=1, label=f"true bias {drift} rad/s")
+    ax[0].set(xlabel="t [s]", ylabel="bias estimate [rad/s]", title="Estimated gyro bias (every run)",
+              ylim=(drift - 0.05, drift + 0.05))
+    ax[0].legend()
+    for r in runs:
+        if r["controller"] == "qp":
+            ax[1].plot(r["t"], r["pose_error_m"], lw=0.8, color="tab:green" if r["compensation"] else "tab:red",
+                       alpha=0.7)
+    ax[1].plot([], [], color="tab:red", label="raw odometry (off)")
+    ax[1].plot([], [], color="tab:green", label="corrected (on)")
+    ax[1].set(xlabel="t [s]", ylabel="|nav pose - true| [m]", title="Position error of the pose the robot uses (qp)",
+              yscale="log", ylim=(1e-3, 20.0))
+    ax[1].legend()
+    for i, controller in enumerate(("qp", "qp:adaptive")):
+        off = [r["time_s"] for r in runs if r["controller"] == controller and not r["compensation"]]
+        on = [r["time_s"] for r in runs if r["controller"] == controller and r["compensation"]]
+        ax[2].scatter(off, on, label=controller, marker="o" if i == 0 else "s")
+    lim = max(r["time_s"] for r in runs) * 1.05
+    ax[2].plot([0, lim], [0, lim], "k--", lw=1)
+    ax[2].set(xlabel="time, compensation off [s]", ylabel="time, compensation on [s]",
+              title="Episode time per seed (below the line: faster)", xlim=(0, lim), ylim=(0, lim))
+    ax[2].legend()
+    fig.suptitle("Lab, 0.5-1.5 s input and visual delay, gyro-bias drift: drift compensation on vs off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--batches", type=int, default=7)
     ap.add_argument("--seconds", type=float, default=30.0)
+    ap.add_argument("--episodes", type=int, default=0, help="closed-loop on/off comparison over N seeds instead")
     args = ap.parse_args()
+    if args.episodes > 0:
+        episodes(args.episodes)
+        return
     inputs = make_inputs(args.seconds)
     matcher = ScanMatcher()
     pairs = [(inputs[k][1], inputs[k + 10][1]) for k in range(0, len(inputs) - 10, 10)]

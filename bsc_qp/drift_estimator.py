@@ -591,6 +591,9 @@ class HeadingDriftEstimator:
             else:
                 if self._ref is not None and self._ref_odom is not None:
                     status, reason = self._use_match(scan, obstacles_in_robot, odom_pose, t)
+                    if status == "matched":  # the heading takes the fresh estimate at once
+                        c = self._corr
+                        self._corr = Pose2D(c.x, c.y, odom_pose.theta - float(self._x[0]))
                 self._set_reference(scan, odom_pose, t)
         return self._report(status, reason)
 

@@ -246,6 +246,13 @@ def test_correct_reduces_the_pose_error(bias):
     assert max(head[10:]) < 0.03  # after the first matches (before them the error is the bias times 0.1 s)
 
 
+def test_corrected_heading_is_the_odometry_minus_the_estimated_error_every_tick():
+    est, truth, odoms, corrected, ups = run(room(1), "room", 0.3, 5.0)
+    for o, c, u in zip(odoms, corrected, ups, strict=True):
+        assert c == u.corrected
+        assert c.theta == pytest.approx(o.theta - u.heading_error_rad, abs=1e-12)
+
+
 def test_correct_inverts_gyro_bias_dead_reckoning_exactly_with_the_true_bias():
     """Known bias, no scans: the corrected pose is the true pose (the inverse of GyroBiasDrift's propagation)."""
     cfg = DriftEstimatorConfig(prior_bias_rad_per_s=0.3, prior_bias_std_rad_per_s=1e-9, bias_random_walk=0.0)
@@ -373,3 +380,24 @@ def test_configuration_errors_name_the_parameter():
         MatcherConfig(gate_decay=2.0)
     with pytest.raises(ConfigurationError, match="min_points"):
         MatcherConfig(min_points=1)
+
+
+# ---------------------------------------------------------------------------------------------- in the simulator
+def test_simulator_option_feeds_the_corrected_pose_and_estimates_the_true_bias():
+    """``drift_compensation=True``: the agent and controller navigate on the corrected pose (lab, 0.3 rad/s)."""
+    from bsc_qp.sim import Disturbance
+    from bsc_qp.sim.episode import Episode
+
+    ep = Episode("lab", "qp", disturbance=Disturbance(drift_rad_per_s=0.3), seed=1, drift_compensation=True)
+    off = Episode("lab", "qp", disturbance=Disturbance(drift_rad_per_s=0.3), seed=1)
+    assert ep.compensation is not None and off.compensation is None
+    nav_err, odom_err = [], []
+    for _ in range(300):  # 15 s
+        tick = ep.tick()
+        nav = ep.compensation.estimator.last.corrected
+        nav_err.append(math.hypot(nav.x - tick.true_pose.x, nav.y - tick.true_pose.y))
+        odom_err.append(math.hypot(tick.odom_pose.x - tick.true_pose.x, tick.odom_pose.y - tick.true_pose.y))
+    summary = ep.compensation.summary()
+    assert abs(summary["bias_rad_per_s"] - 0.3) < 0.005 and summary["confident"]
+    assert max(odom_err) > 1.0 and max(nav_err) < 0.1
+    assert len(ep.compensation.history["t"]) == 300

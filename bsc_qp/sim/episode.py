@@ -35,6 +35,7 @@ from .agent import DWAAgent, DWAConfig
 from .checks import number
 from .controllers import NO_AGENT, make_controller, parse_controller
 from .disturbances import Disturbance, LatencyChannel, VisualDelay, YawRateBias, make_drift
+from .drift_compensation import DriftCompensation
 from .frame import TickFrame
 from .geometry import segments_cross
 from .metrics import compute_metrics
@@ -78,6 +79,7 @@ class Episode:
         record_series: bool = True,
         scanner: ScannerConfig | None = None,
         observers: Sequence[Callable[[TickFrame], None]] = (),
+        drift_compensation: bool | DriftCompensation = False,
     ) -> None:
         base_name, _ = parse_controller(controller)  # ConfigurationError naming the valid ones
         number("control_hz", control_hz, minimum=0.0, strict=True, unit="Hz")
@@ -120,6 +122,12 @@ class Episode:
         line = scen.finish.line
         self._line = None if line is None else (np.asarray(line[0]), np.asarray(line[1]))
         self.observers = tuple(observers)
+        # off by default; on: the agent and the controller navigate on the drift-corrected pose
+        self.compensation: DriftCompensation | None = None
+        if isinstance(drift_compensation, DriftCompensation):
+            self.compensation = drift_compensation
+        elif drift_compensation:
+            self.compensation = DriftCompensation()
         self.recorder = SeriesRecorder(len(world.people), record_series)
         self.profile = dict.fromkeys(PROFILE_STAGES, 0.0)
         self.min_clearance_m = world.clearance()
@@ -145,6 +153,7 @@ class Episode:
         scan = self.laser.points_from_ranges(ranges)
         t1 = clock()
         odom = self.odometry.read(true_pose, t)
+        nav = odom if self.compensation is None else self.compensation.pose(odom, scan, t)
         self.visual.push(t, (true_pose, scan))
         seen_pose, seen_scan = self.visual.view(t)
         t2 = clock()
@@ -153,11 +162,11 @@ class Episode:
         got = self.latency.receive(t)
         t3 = clock()
         true_twist = world.robot_twist()
-        ag = self.agent.plan(odom, self.goal, scan, true_twist, self.route) if self.agent is not None else None
+        ag = self.agent.plan(nav, self.goal, scan, true_twist, self.route) if self.agent is not None else None
         t4 = clock()
         op_cmd, op_age = (None, 0.0) if got is None else (got[0], max(0.0, t - got[1]))
         res = self.ctrl.step(
-            pose=odom,
+            pose=nav,
             operator=None if self._no_operator else op_cmd,
             autonomy=ag,
             goal=self.goal,

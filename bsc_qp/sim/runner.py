@@ -52,6 +52,7 @@ def run_episode(
     scanner: ScannerConfig | None = None,
     profile: dict[str, float] | None = None,
     observers: Sequence[Callable[[TickFrame], None]] = (),
+    drift_compensation: bool = False,
 ) -> EpisodeRecord:
     """Simulate one episode.
 
@@ -71,6 +72,9 @@ def run_episode(
             ``ticks`` and ``sim_s``.
         observers: Callables given a :class:`~bsc_qp.sim.frame.TickFrame` after every
             control tick (e.g. a bag writer, a progress bar); they do not change the record.
+        drift_compensation: The agent and the controller navigate on the pose corrected by the robot's
+            own drift estimate (:class:`~bsc_qp.sim.drift_compensation.DriftCompensation`) instead of
+            the raw odometry; off by default.
 
     Returns:
         The :class:`EpisodeRecord`.
@@ -79,7 +83,8 @@ def run_episode(
         ConfigurationError: Unknown controller, bad rates; ScenarioError for a bad scenario.
     """
     ep = Episode(scenario, controller, operator=operator, disturbance=disturbance, seed=seed, control_hz=control_hz,
-                 physics_hz=physics_hz, record_series=record_series, scanner=scanner, observers=observers)
+                 physics_hz=physics_hz, record_series=record_series, scanner=scanner, observers=observers,
+                 drift_compensation=drift_compensation)
     while not ep.finished:
         ep.tick()
     record = ep.record()
