@@ -102,7 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
         study_cli.register(sub)
     from .ros.cli import register as register_ros
 
-    register_ros(sub)  # ros1, replay-bag
+    register_ros(sub)  # ros1, ros2, replay-bag
     return parser
 
 
