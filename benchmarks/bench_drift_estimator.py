@@ -19,7 +19,7 @@ collisions, the navigation pose's worst position error against the truth, and th
 estimate against the true bias; writes ``benchmarks/results/drift_compensation.json`` and a
 picture ``drift_compensation.png``.
 
-    python benchmarks/bench_drift_estimator.py --episodes 8
+    python benchmarks/bench_drift_estimator.py --episodes 8 [--drift-model frame-rotation]
 """
 
 from __future__ import annotations
@@ -82,12 +82,13 @@ def one_batch(inputs) -> dict[str, list[float]]:
     return times
 
 
-def one_episode(controller: str, seed: int, on: bool, drift: float) -> dict:
+def one_episode(controller: str, seed: int, on: bool, drift: float, model: str) -> dict:
     """One lab episode; metrics plus the navigation pose's error and the estimate per tick."""
     from bsc_qp.sim import Disturbance
     from bsc_qp.sim.episode import Episode
 
-    dist = Disturbance(drift_rad_per_s=drift, delay_range_s=(0.5, 1.5), visual_delay_range_s=(0.5, 1.5))
+    dist = Disturbance(drift_rad_per_s=drift, delay_range_s=(0.5, 1.5), visual_delay_range_s=(0.5, 1.5),
+                       drift_model=model)
     ep = Episode("lab", controller, disturbance=dist, seed=seed, drift_compensation=on)
     t, err = [], []
     while not ep.finished:
@@ -107,14 +108,14 @@ def one_episode(controller: str, seed: int, on: bool, drift: float) -> dict:
     return out
 
 
-def episodes(n: int, drift: float = 0.1) -> None:
+def episodes(n: int, drift: float = 0.1, model: str = "gyro-bias") -> None:
     """Closed-loop comparison, compensation on vs off (see the module docstring)."""
     seeds = [201 + i for i in range(n)]
     runs = []
     for controller in ("qp", "qp:adaptive"):
         for seed in seeds:
             for on in (False, True):
-                r = one_episode(controller, seed, on, drift)
+                r = one_episode(controller, seed, on, drift, model)
                 runs.append(r)
                 est = f" bias {r['est_bias_rad_per_s']:+.4f}+-{r['est_bias_std_rad_per_s']:.4f}" if on else ""
                 print(f"{controller:<12} seed {seed} comp {'on ' if on else 'off'}: success {r['success']!s:<5} "
@@ -143,14 +144,15 @@ def episodes(n: int, drift: float = 0.1) -> None:
           f"max |err| {np.max(np.abs(errs)):.4f} rad/s")
     RESULTS.mkdir(exist_ok=True)
     slim = [{k: v for k, v in r.items() if not isinstance(v, list)} for r in runs]
-    (RESULTS / "drift_compensation.json").write_text(json.dumps(
-        {"meta": {"scenario": "lab", "drift_rad_per_s": drift, "drift_model": "gyro-bias",
+    stem = "drift_compensation" if model == "gyro-bias" else f"drift_compensation_{model}"
+    (RESULTS / f"{stem}.json").write_text(json.dumps(
+        {"meta": {"scenario": "lab", "drift_rad_per_s": drift, "drift_model": model,
                   "delay_range_s": [0.5, 1.5], "visual_delay_range_s": [0.5, 1.5], "seeds": seeds},
          "table": table, "runs": slim}, indent=2))
-    plot(runs, drift, RESULTS / "drift_compensation.png")
+    plot(runs, drift, model, RESULTS / f"{stem}.png")
 
 
-def plot(runs: list[dict], drift: float, path: Path) -> None:
+def plot(runs: list[dict], drift: float, model: str, path: Path) -> None:
     """Bias estimate vs time (every run), navigation pose error on vs off, time on vs off per seed."""
     import matplotlib
 
@@ -183,7 +185,7 @@ def plot(runs: list[dict], drift: float, path: Path) -> None:
     ax[2].set(xlabel="time, compensation off [s]", ylabel="time, compensation on [s]",
               title="Episode time per seed (below the line: faster)", xlim=(0, lim), ylim=(0, lim))
     ax[2].legend()
-    fig.suptitle("Lab, 0.5-1.5 s input and visual delay, gyro-bias drift: drift compensation on vs off")
+    fig.suptitle(f"Lab, 0.5-1.5 s input and visual delay, {model} drift: drift compensation on vs off")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -194,9 +196,10 @@ def main() -> None:
     ap.add_argument("--batches", type=int, default=7)
     ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--episodes", type=int, default=0, help="closed-loop on/off comparison over N seeds instead")
+    ap.add_argument("--drift-model", default="gyro-bias", choices=("gyro-bias", "frame-rotation"))
     args = ap.parse_args()
     if args.episodes > 0:
-        episodes(args.episodes)
+        episodes(args.episodes, model=args.drift_model)
         return
     inputs = make_inputs(args.seconds)
     matcher = ScanMatcher()

@@ -55,6 +55,7 @@ __all__ = [
     "ScanMatcher",
     "DriftEstimatorConfig",
     "DriftUpdate",
+    "ODOMETRY_MODELS",
     "HeadingDriftEstimator",
 ]
 
@@ -388,6 +389,9 @@ def _sqdist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------------------- the estimator
+#: How a heading error propagates into the odometry position (``DriftEstimatorConfig.odometry_model``).
+ODOMETRY_MODELS = ("gyro-bias", "frame-rotation")
+
 @dataclass(frozen=True)
 class DriftEstimatorConfig:
     """Settings of :class:`HeadingDriftEstimator`.
@@ -406,6 +410,11 @@ class DriftEstimatorConfig:
         gate_sigma: Matches whose innovation exceeds this many sigmas are rejected [-].
         max_bias_rad_per_s: Matches implying a larger bias are rejected [rad/s].
         confident_bias_std_rad_per_s: :attr:`HeadingDriftEstimator.confident` below this bias std [rad/s].
+        odometry_model: How the heading error reaches the odometry position (:data:`ODOMETRY_MODELS`):
+            ``"gyro-bias"`` (dead reckoning: each increment is driven along the erroneous heading, so
+            :meth:`HeadingDriftEstimator.correct` re-drives the increments along the corrected one) or
+            ``"frame-rotation"`` (the whole odometry frame turns about the first pose, so ``correct``
+            turns the pose back about it). A property of the robot's odometry, set by its integrator.
         matcher: The scan matcher's settings.
     """
 
@@ -420,6 +429,7 @@ class DriftEstimatorConfig:
     gate_sigma: float = 4.0
     max_bias_rad_per_s: float = 2.0
     confident_bias_std_rad_per_s: float = 0.02
+    odometry_model: str = "gyro-bias"
     matcher: MatcherConfig = field(default_factory=MatcherConfig)
 
     def __post_init__(self) -> None:
@@ -430,6 +440,8 @@ class DriftEstimatorConfig:
         real("prior_bias_rad_per_s", self.prior_bias_rad_per_s)
         nonnegative("bias_random_walk", self.bias_random_walk)
         nonnegative("measurement_floor_rad", self.measurement_floor_rad)
+        if self.odometry_model not in ODOMETRY_MODELS:
+            raise ConfigurationError("odometry_model", self.odometry_model, f"choose one of {list(ODOMETRY_MODELS)}")
         if self.max_match_interval_s < self.min_match_interval_s:
             raise ConfigurationError("max_match_interval_s", self.max_match_interval_s,
                                      f"must be >= min_match_interval_s={self.min_match_interval_s}")
@@ -470,9 +482,11 @@ class HeadingDriftEstimator:
     ``z = (theta_odom - theta_odom,ref) - rotation_scan = e - e_ref`` with the matcher's variance.
     ``e(t0) = 0``: the odometry is taken as correct at the first update.
 
-    The corrected pose integrates each odometry increment, expressed in the previous odometry body
-    frame (the true chord, for a gyro-bias fault), along the corrected heading
-    ``theta_odom - e_hat`` - the inverse of how a gyro bias propagates into dead reckoning.
+    The corrected pose (``odometry_model="gyro-bias"``, the default) integrates each odometry
+    increment, expressed in the previous odometry body frame (the true chord, for a gyro-bias
+    fault), along the corrected heading ``theta_odom - e_hat`` - the inverse of how a gyro bias
+    propagates into dead reckoning. With ``"frame-rotation"`` it turns the odometry pose back by
+    ``e_hat`` about the first pose instead.
 
     Args:
         config: Settings.
@@ -491,6 +505,7 @@ class HeadingDriftEstimator:
         self._t: float | None = None
         self._odom: Pose2D | None = None
         self._corr: Pose2D | None = None
+        self._start: Pose2D | None = None
         self._ref: PreparedScan | None = None
         self._ref_odom: Pose2D | None = None
         self._ref_t = 0.0
@@ -550,7 +565,7 @@ class HeadingDriftEstimator:
             return self._corr
         if odom_pose == self._odom:
             return self._corr
-        return self._advance(self._corr, self._odom, odom_pose, float(self._x[0]))
+        return self._corrected(odom_pose, float(self._x[0]))
 
     # ----------------------------------------------------------------------------------- the tick
     def update(self, odom_pose: Pose2D, obstacles_in_robot: Any, t_s: float) -> DriftUpdate:
@@ -573,12 +588,12 @@ class HeadingDriftEstimator:
         if not math.isfinite(t) or (self._t is not None and t < self._t):
             return self._report("bad_time", f"t_s={t_s!r} is not finite or goes back (last {self._t})")
         if self._t is None or self._odom is None or self._corr is None:
-            self._t, self._odom, self._corr = t, odom_pose, odom_pose
+            self._t, self._odom, self._corr, self._start = t, odom_pose, odom_pose, odom_pose
             self._take_reference(obstacles_in_robot, odom_pose, t)
             return self._report("init", "")
         dt = t - self._t
         self._predict(dt)
-        self._corr = self._advance(self._corr, self._odom, odom_pose, float(self._x[0]))
+        self._corr = self._corrected(odom_pose, float(self._x[0]))
         self._t, self._odom = t, odom_pose
         status, reason = "predicted", ""
         due = self._ref is None or (t - self._ref_t) >= self._interval_s() - 1e-9
@@ -593,7 +608,10 @@ class HeadingDriftEstimator:
                     status, reason = self._use_match(scan, obstacles_in_robot, odom_pose, t)
                     if status == "matched":  # the heading takes the fresh estimate at once
                         c = self._corr
-                        self._corr = Pose2D(c.x, c.y, odom_pose.theta - float(self._x[0]))
+                        if self.config.odometry_model == "frame-rotation":
+                            self._corr = self._corrected(odom_pose, float(self._x[0]))
+                        else:
+                            self._corr = Pose2D(c.x, c.y, odom_pose.theta - float(self._x[0]))
                 self._set_reference(scan, odom_pose, t)
         return self._report(status, reason)
 
@@ -615,7 +633,8 @@ class HeadingDriftEstimator:
 
     def _use_match(self, scan: PreparedScan, points: Any, odom: Pose2D, t: float) -> tuple[str, str]:
         ref_odom = self._ref_odom
-        assert ref_odom is not None and self._ref is not None  # noqa: S101 - checked by the caller
+        if ref_odom is None or self._ref is None:  # the caller checks; kept for the type checker
+            return "rejected", "no_reference"
         c, s = math.cos(ref_odom.theta), math.sin(ref_odom.theta)
         dx, dy = odom.x - ref_odom.x, odom.y - ref_odom.y
         dth_odom = wrap_angle(odom.theta - ref_odom.theta)
@@ -659,6 +678,17 @@ class HeadingDriftEstimator:
         p[2, :] = p[0, :]
         p[:, 2] = p[:, 0]
         p[2, 2] = p[0, 0]
+
+    def _corrected(self, odom: Pose2D, e: float) -> Pose2D:
+        """The corrected pose for ``odom`` (the pose after the last update's) with heading error ``e``."""
+        if self._corr is None or self._odom is None or self._start is None:  # before the first update
+            return odom
+        if self.config.odometry_model == "frame-rotation":
+            s0 = self._start
+            c, s = math.cos(e), math.sin(e)
+            dx, dy = odom.x - s0.x, odom.y - s0.y
+            return Pose2D(s0.x + c * dx + s * dy, s0.y - s * dx + c * dy, odom.theta - e)
+        return self._advance(self._corr, self._odom, odom, e)
 
     @staticmethod
     def _advance(corr: Pose2D, odom_prev: Pose2D, odom: Pose2D, e: float) -> Pose2D:

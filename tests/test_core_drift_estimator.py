@@ -25,7 +25,7 @@ from bsc_qp.drift_estimator import (
     MatcherConfig,
     ScanMatcher,
 )
-from bsc_qp.sim.disturbances import GyroBiasDrift
+from bsc_qp.sim.disturbances import GyroBiasDrift, OdometryDrift
 
 DT = 0.05  # control period [s] (20 Hz, the simulator's default)
 BEAMS = 120
@@ -150,11 +150,11 @@ def trajectory(kind: str, n: int) -> list[Pose2D]:
 
 
 def run(world: SynthWorld, kind: str, bias: float, seconds: float, seed: int = 0,
-        est: HeadingDriftEstimator | None = None):
+        est: HeadingDriftEstimator | None = None, drift_model=GyroBiasDrift):
     """Feed the estimator; returns (estimator, true poses, odometry poses, corrected poses, updates)."""
     n = int(round(seconds / DT))
     truth = trajectory(kind, n)
-    drift = GyroBiasDrift(bias, truth[0])
+    drift = drift_model(bias, truth[0])
     est = est if est is not None else HeadingDriftEstimator()
     rng = np.random.default_rng(seed)
     odoms, corrected, ups = [], [], []
@@ -258,6 +258,24 @@ def test_correct_inverts_gyro_bias_dead_reckoning_exactly_with_the_true_bias():
     cfg = DriftEstimatorConfig(prior_bias_rad_per_s=0.3, prior_bias_std_rad_per_s=1e-9, bias_random_walk=0.0)
     est, truth, odoms, corrected, ups = run(plain(), "room", 0.3, 20.0, est=HeadingDriftEstimator(cfg))
     assert math.hypot(odoms[-1].x - truth[-1].x, odoms[-1].y - truth[-1].y) > 1.0
+    for c, p in zip(corrected, truth, strict=True):
+        assert abs(c.x - p.x) < 1e-9 and abs(c.y - p.y) < 1e-9 and abs(c.theta - p.theta) < 1e-9
+
+
+def test_frame_rotation_odometry_is_estimated_and_turned_back_about_the_start():
+    """The simulator's other drift model: the whole odometry frame turns about the start at the bias rate."""
+    cfg = DriftEstimatorConfig(odometry_model="frame-rotation")
+    est, truth, odoms, corrected, ups = run(room(2), "room", 0.3, 20.0, est=HeadingDriftEstimator(cfg),
+                                            drift_model=OdometryDrift)
+    assert abs(est.bias_rad_per_s - 0.3) < 0.003  # the heading error grows at the same rate: the same signal
+    err_odom = [math.hypot(o.x - p.x, o.y - p.y) for o, p in zip(odoms, truth, strict=True)]
+    err_corr = [math.hypot(c.x - p.x, c.y - p.y) for c, p in zip(corrected, truth, strict=True)]
+    assert max(err_odom) > 2.0 and max(err_corr) < 0.05
+    # with the true bias known the inverse is exact
+    known = DriftEstimatorConfig(prior_bias_rad_per_s=0.3, prior_bias_std_rad_per_s=1e-9, bias_random_walk=0.0,
+                                 odometry_model="frame-rotation")
+    _, truth, _, corrected, _ = run(plain(), "room", 0.3, 10.0, est=HeadingDriftEstimator(known),
+                                    drift_model=OdometryDrift)
     for c, p in zip(corrected, truth, strict=True):
         assert abs(c.x - p.x) < 1e-9 and abs(c.y - p.y) < 1e-9 and abs(c.theta - p.theta) < 1e-9
 
@@ -378,18 +396,22 @@ def test_configuration_errors_name_the_parameter():
         DriftEstimatorConfig(min_match_interval_s=1.0, max_match_interval_s=0.5)
     with pytest.raises(ConfigurationError, match="gate_decay"):
         MatcherConfig(gate_decay=2.0)
+    with pytest.raises(ConfigurationError, match="odometry_model"):
+        DriftEstimatorConfig(odometry_model="wheel-slip")
     with pytest.raises(ConfigurationError, match="min_points"):
         MatcherConfig(min_points=1)
 
 
 # ---------------------------------------------------------------------------------------------- in the simulator
-def test_simulator_option_feeds_the_corrected_pose_and_estimates_the_true_bias():
+@pytest.mark.parametrize("model", ["gyro-bias", "frame-rotation"])
+def test_simulator_option_feeds_the_corrected_pose_and_estimates_the_true_bias(model):
     """``drift_compensation=True``: the agent and controller navigate on the corrected pose (lab, 0.3 rad/s)."""
     from bsc_qp.sim import Disturbance
     from bsc_qp.sim.episode import Episode
 
-    ep = Episode("lab", "qp", disturbance=Disturbance(drift_rad_per_s=0.3), seed=1, drift_compensation=True)
-    off = Episode("lab", "qp", disturbance=Disturbance(drift_rad_per_s=0.3), seed=1)
+    dist = Disturbance(drift_rad_per_s=0.3, drift_model=model)
+    ep = Episode("lab", "qp", disturbance=dist, seed=1, drift_compensation=True)
+    off = Episode("lab", "qp", disturbance=dist, seed=1)
     assert ep.compensation is not None and off.compensation is None
     nav_err, odom_err = [], []
     for _ in range(300):  # 15 s
@@ -399,5 +421,6 @@ def test_simulator_option_feeds_the_corrected_pose_and_estimates_the_true_bias()
         odom_err.append(math.hypot(tick.odom_pose.x - tick.true_pose.x, tick.odom_pose.y - tick.true_pose.y))
     summary = ep.compensation.summary()
     assert abs(summary["bias_rad_per_s"] - 0.3) < 0.005 and summary["confident"]
-    assert max(odom_err) > 1.0 and max(nav_err) < 0.1
+    # frame rotation: the position error is the distance from the start times the heading-error error
+    assert max(odom_err) > 1.0 and max(nav_err) < (0.1 if model == "gyro-bias" else 0.3)
     assert len(ep.compensation.history["t"]) == 300

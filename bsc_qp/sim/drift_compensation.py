@@ -13,6 +13,7 @@ error, status) for evidence. Nothing here sees the true pose.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -32,10 +33,17 @@ class DriftCompensation:
 
     Args:
         config: Estimator settings (default :class:`~bsc_qp.drift_estimator.DriftEstimatorConfig`).
+        odometry_model: If given, replaces ``config.odometry_model``: how the robot's odometry carries a
+            heading error into its position (``"gyro-bias"`` or ``"frame-rotation"``, the simulator's
+            drift models). The episode sets it from its drift model - the robot is configured for its
+            odometry - which is an assumption about the robot, not something estimated.
     """
 
-    def __init__(self, config: DriftEstimatorConfig | None = None) -> None:
-        self.estimator = HeadingDriftEstimator(config)
+    def __init__(self, config: DriftEstimatorConfig | None = None, odometry_model: str | None = None) -> None:
+        cfg = config if config is not None else DriftEstimatorConfig()
+        if odometry_model is not None:
+            cfg = replace(cfg, odometry_model=odometry_model)
+        self.estimator = HeadingDriftEstimator(cfg)
         self.history: dict[str, list[float]] = {k: [] for k in HISTORY_FIELDS}
 
     def reset(self) -> None:

@@ -127,7 +127,7 @@ class Episode:
         if isinstance(drift_compensation, DriftCompensation):
             self.compensation = drift_compensation
         elif drift_compensation:
-            self.compensation = DriftCompensation()
+            self.compensation = DriftCompensation(odometry_model=disturbance.drift_model)
         self.recorder = SeriesRecorder(len(world.people), record_series)
         self.profile = dict.fromkeys(PROFILE_STAGES, 0.0)
         self.min_clearance_m = world.clearance()
