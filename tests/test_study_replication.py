@@ -171,7 +171,8 @@ def test_replication_numbers_recomputed_from_rows(replicated):
     # Holm within a replicate: family = every finite test of the replicate.
     rep0 = summary["studies"]["validation"]["replicate_tests"][0]
     finite = [t for t in rep0["tests"] if t["p_value"] is not None]
-    assert rep0["family_size"] == len(finite) == 36 + 2 * 7 * 8
+    assert rep0["family_size"] == 36 + 2 * 7 * 8  # 12 x 3 paper tests + 2 others x 7 metrics x (pooled + 7)
+    assert len(finite) == 36 + 2 * 7  # kept: the paper tests and the pooled comparisons
     assert all(t["p_holm"] >= t["p_value"] - 1e-15 for t in finite)
 
 
@@ -239,3 +240,12 @@ def test_drift_model_option_keeps_seeds_and_guards_the_folder(tmp_path, capsys):
         run_study("validation", tmp_path, drift_model="gyro-bias", **run_kw)
     assert study_cli(["study", "dynamic", "--drift-model", "wobble", "--out", str(tmp_path / "x")]) == 2
     assert "unknown drift model 'wobble'" in capsys.readouterr().err
+
+
+def test_rejection_rate_figure(replicated, tmp_path):
+    from bsc_qp.study.replication_plot import rejection_heatmap
+
+    _, summary = replicated
+    assert rejection_heatmap(summary["replication"], tmp_path / "rep.png")
+    assert (tmp_path / "rep.png").stat().st_size > 1000
+    assert not rejection_heatmap([], tmp_path / "none.png") and not (tmp_path / "none.png").exists()

@@ -31,6 +31,7 @@ def test_reduced_study_writes_every_file(tmp_path):
         "validation_doorway_paths.png",
     ):
         assert (tmp_path / name).is_file(), name
+    assert not (tmp_path / "validation_replication.png").exists()  # one replicate: no rejection-rate figure
     p = load_path(tmp_path / rows[0]["path_file"])
     assert p is not None and p["x"].shape == (20,)
     summary = json.loads((tmp_path / "summary.json").read_text())

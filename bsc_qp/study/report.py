@@ -25,7 +25,8 @@ from .replication import (
     replication_records,
     success_table,
 )
-from .stats import ALPHA_LEVEL, BOOTSTRAP_RESAMPLES, PAIRS_BY_STUDY, describe, min_pairs_to_reject
+from .replication_plot import rejection_heatmap
+from .stats import ALPHA_LEVEL, BOOTSTRAP_RESAMPLES, PAIRS_BY_STUDY, POOLED_SCOPE, describe, min_pairs_to_reject
 from .store import read_rows, write_bytes_atomic, write_json_atomic
 from .tables import (
     controller_section,
@@ -175,8 +176,9 @@ def build_summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         p-values ``p_holm``), ``paper_agreement`` (per controller over the primary pair
         selection: ``agree`` of ``tested`` decisions among tests that can reject at 5 %,
         ``cannot_reject`` too few pairs), ``holm_family``, ``replicate_tests`` (per replicate its
-        family size and every test, compact), ``replication`` (its records) and
-        ``controller_replication``. The top-level ``replication`` joins every study's records
+        family size and its paper tests and pooled controller comparisons, compact; the
+        per-condition comparisons are counted in the family but not kept there), ``replication``
+        (its records) and ``controller_replication``. The top-level ``replication`` joins every study's records
         (:func:`bsc_qp.study.replication.replication_records`). Rows are taken in a canonical
         order, so the summary does not depend on the CSV's (completion) order; per-run wall times
         are not included.
@@ -217,7 +219,7 @@ def build_summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
                     "replicate": rep["replicate"],
                     "family_size": rep["family_size"],
                     "tests": [_compact(t, "hypothesis") for t in rep["paper_hypotheses"]]
-                    + [_compact(t, "comparison") for t in rep["controller_comparisons"]],
+                    + [_compact(t, "comparison") for t in rep["controller_comparisons"] if t["scope"] == POOLED_SCOPE],
                 }
                 for rep in per_rep
             ],
@@ -376,6 +378,10 @@ def write_report(out_dir: str | os.PathLike[str], figures: bool = True) -> dict[
                 if missing:
                     entry["note"] = f"{missing[0]} of {missing[1]} runs have no path file and are not drawn"
             entries.append(entry)
+        if s["replicates"] >= 2:
+            name = f"{study}_replication.png"
+            ok = rejection_heatmap(s["replication"], out / name) if figures else (out / name).is_file()
+            entries.append(_figure_entry(name, ok, figures, "no replication records: rejection-rate figure skipped"))
         figs[study] = entries
     write_json_atomic(out / "summary.json", summary)
     write_bytes_atomic(out / "report.md", render_markdown(summary, figs).encode())
