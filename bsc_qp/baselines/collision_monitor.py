@@ -39,6 +39,7 @@ from .._checks import nonnegative, positive
 from ..arbitration import AlphaLaw
 from ..controller import ControlResult
 from ..exceptions import ConfigurationError
+from ..inputs import fallback_dt
 from ..kinematics import RobotModel
 from ..linear_blend import LinearBlendController
 from ..types import Pose2D, Twist
@@ -192,9 +193,7 @@ class CollisionMonitorBlend:
         u_sent = self.robot.twist_to_u(self._sent)
         if res.fallback:
             # bad or stale input: brake from what was really sent (within this tick's dt when it is valid)
-            dts = float(dt) if isinstance(dt, (int, float)) and not isinstance(dt, bool) and 0 < dt < 10 else 0.01
-            self._sent = self.robot.u_to_twist(self.robot.brake(u_sent, dts))
-            self._blend.reset(self._sent)
+            self._sent = self.robot.u_to_twist(self.robot.brake(u_sent, fallback_dt(dt)))
             res.command = self._sent
             return res
         pts = np.zeros((0, 2)) if obstacles is None else np.asarray(obstacles, dtype=float).reshape(-1, 2)
