@@ -11,7 +11,7 @@ learning or fatigue in a benchmark); the episode seed derives from (scenario,
 base seed, i, cell), not from the controller, so controllers are compared on
 identical episodes.
 
-Paired comparisons: per scenario, ``qp`` against each other controller over all
+Paired comparisons: per scenario, the first controller listed (``qp`` by default) against each other over all
 (cell, seed) pairs, two-sided Wilcoxon signed-rank tests
 (:func:`bsc_qp.study.stats.paired_test`), Holm-corrected over the whole table.
 Time is compared on the pairs that both finished; success, robot-at-fault
@@ -182,7 +182,8 @@ def summarise(rows: list[dict[str, Any]], args: argparse.Namespace, wall_s: floa
                         if cell:
                             cells.append({"scenario": sc, "controller": ctrl, "drift_model": model,
                                           "delay_s": delay, "drift_rad_per_s": drift, **_agg(cell)})
-    paired = paired_table(rows, args.scenarios, args.controllers)
+    ref = args.controllers[0]
+    paired = paired_table(rows, args.scenarios, args.controllers, reference=ref)
     summary = {
         "seeds": args.seeds,
         "drift_models": list(args.drift_models),
@@ -254,10 +255,11 @@ def summarise(rows: list[dict[str, Any]], args: argparse.Namespace, wall_s: floa
         "deviation is the mean distance between the sent and the operator's command (`bsc_qp.sim.metrics`). "
         f"Command: `python benchmarks/bench_control.py {args.argv}`.",
         "",
-        "## qp against each controller (paired over cells x seeds)",
+        f"## {ref} against each controller (paired over cells x seeds)",
         "",
         "Two-sided Wilcoxon signed-rank tests on the paired (cell, seed) episodes; `p (Holm)` is corrected over "
-        "every row of this table. \"qp better / worse\" counts pairs where qp was strictly better / worse.",
+        "every row of this table. \"qp better / worse\" counts pairs where the first controller "
+        f"(`{ref}`, the \"qp\" columns) was strictly better / worse.",
         "",
         "| " + " | ".join(ph) + " |",
         "|" + "|".join("---" for _ in ph) + "|",
@@ -324,6 +326,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--controllers", default=",".join(CONTROLLERS))
     p.add_argument("--delays", type=_floats, default=DELAYS_S, help="comma-separated delays [s]")
     p.add_argument("--drifts", type=_floats, default=DRIFTS_RAD_PER_S, help="comma-separated drifts [rad/s]")
+    p.add_argument("--alpha", default=None,
+                   help="alpha law (enes-book, adaptive) for every blending controller listed without one; "
+                        "name both as e.g. qp,qp:adaptive to compare them")
     p.add_argument("--drift-models", default=",".join(DRIFT_MODELS),
                    help="comma-separated drift models (gyro-bias, frame-rotation)")
     p.add_argument("--out", type=Path, default=here / "results", help="folder for control.md/.json/_box.png")
@@ -338,6 +343,12 @@ def main(argv: list[str] | None = None) -> int:
     args.argv = " ".join(sys.argv[1:] if argv is None else argv)
     args.scenarios = tuple(s for s in args.scenarios.split(",") if s)
     args.controllers = tuple(s for s in args.controllers.split(",") if s)
+    if args.alpha is not None:
+        from bsc_qp.sim.controllers import BLENDING, parse_controller
+
+        parse_controller(f"qp:{args.alpha}")  # ConfigurationError naming the valid laws
+        args.controllers = tuple(f"{c}:{args.alpha}" if c in BLENDING and args.alpha != "enes-book" else c
+                                 for c in args.controllers)
     args.drift_models = tuple(s for s in args.drift_models.split(",") if s)
     specs = plan(args.scenarios, args.controllers, args.seeds, args.seed, args.delays, args.drifts,
                  args.drift_models)
