@@ -238,3 +238,24 @@ def test_readme_lists_every_parameter():
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     for name in DEFAULTS:
         assert f"| `~{name}` |" in readme, name
+
+
+def test_goal_in_another_frame_is_flagged(loop):
+    feed_all(loop, 1.0)
+    loop.on_goal(NS(header=header(1.0, "odom"), pose=NS(position=v3(6.0, 0.0))), 1.0)
+    assert loop.tick(1.01).status["warning"] == ""
+    loop.on_goal(NS(header=header(1.0, "map"), pose=NS(position=v3(6.0, 0.0))), 1.0)
+    assert "'map' differs from odometry frame 'odom'" in loop.tick(1.02).status["warning"]
+
+
+def test_ros1_command_without_rospy_says_how_to_get_it(capsys):
+    try:
+        import rospy  # noqa: F401
+    except ImportError:
+        pass
+    else:
+        pytest.skip("rospy is importable here")
+    from bsc_qp.cli import main
+
+    assert main(["ros1"]) == 2
+    assert "python3-rospy" in capsys.readouterr().err

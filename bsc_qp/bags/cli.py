@@ -90,7 +90,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
           + ", ".join(f"{k} {v}" for k, v in res.rejected.items()))
     print(f"CSV written to {csv_path}")
     try:
-        plot_replay(res, plot_path, title=f"{args.bag.name} replayed through bsc_qp")
+        plot_replay(res, plot_path, title=f"{args.bag.name} replayed through bsc_qp ({res.controller})")
     except ImportError as exc:
         print(f"no plot (matplotlib missing: {exc})")
     else:

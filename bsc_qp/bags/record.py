@@ -172,8 +172,7 @@ class BagRecorder:
         ns = _ns(t)
         stamp = self._t["builtin_interfaces/msg/Time"](sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
         H = self._t["std_msgs/msg/Header"]
-        if self.ros1:
-            self._seq += 1
+        if self.ros1:  # every topic is published once per tick: its publisher's seq is the tick index
             return H(seq=self._seq, stamp=stamp, frame_id=frame)
         return H(stamp=stamp, frame_id=frame)
 
@@ -212,6 +211,7 @@ class BagRecorder:
         if self._writer is None:
             raise RuntimeError("BagRecorder is not open: use it as a context manager (with BagRecorder(...) as bag)")
         t = float(frame.t)
+        self._seq = int(frame.k)
         base, odom_f, map_f = self.frames
         if frame.k == 0 and self.params is not None:
             self._write("/bsc_qp/params", t, self._t["std_msgs/msg/String"](data=json.dumps(self.params,

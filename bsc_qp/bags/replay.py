@@ -45,6 +45,7 @@ class ReplayResult:
     rows: list[dict[str, Any]] = field(default_factory=list)
     counts: dict[str, int] = field(default_factory=dict)
     rejected: dict[str, int] = field(default_factory=dict)
+    controller: str = "qp"
 
     def column(self, name: str) -> list[Any]:
         """One column over all ticks."""
@@ -125,7 +126,7 @@ def replay_bag(path: str | Path, topics: dict[str, str] | None = None, params: d
             "goal": loop.on_goal}
     t0 = next(t for topic, t, _m in msgs if wanted[topic] == "odom")
     t_end = msgs[-1][1]
-    out = ReplayResult(counts=counts)
+    out = ReplayResult(counts=counts, controller=str(settings.controller_params["controller"]))
     recorded: Any = None
     i, k = 0, 0
     while True:
@@ -168,7 +169,7 @@ def plot_replay(result: ReplayResult, path: str | Path, title: str = "") -> None
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     for ax, key, unit in ((axes[0], "v", "m/s"), (axes[1], "w", "rad/s")):
         ax.plot(t, result.column(f"recorded_cmd_{key}"), color="0.6", lw=1.5, label="recorded command")
-        ax.plot(t, result.column(f"cmd_{key}"), color="C0", lw=1.0, label="replayed (bsc_qp)")
+        ax.plot(t, result.column(f"cmd_{key}"), color="C0", lw=1.0, label=f"replayed ({result.controller})")
         ax.set_ylabel(f"{key} [{unit}]")
         ax.legend(loc="upper right", fontsize=8)
     axes[2].plot(t, result.column("alpha"), color="C2", label="alpha (agent authority)")
@@ -178,7 +179,7 @@ def plot_replay(result: ReplayResult, path: str | Path, title: str = "") -> None
     axes[2].set_ylabel("alpha")
     axes[2].set_xlabel("time since first odometry [s]")
     axes[2].legend(loc="upper right", fontsize=8)
-    fig.suptitle(title or "bag replayed through bsc_qp")
+    fig.suptitle(title or f"bag replayed through bsc_qp ({result.controller})")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -52,6 +52,7 @@ class _Latest:
     value: Any = None
     arrival_s: float = -1.0
     latency_s: float | None = None
+    frame_id: str = ""
 
 
 class SharedControlLoop:
@@ -78,13 +79,13 @@ class SharedControlLoop:
         self.last_rejection = f"{name}: {exc}"
         return self.last_rejection
 
-    def _accept(self, name: str, value: Any, now_s: float, stamp_s: float | None) -> str | None:
+    def _accept(self, name: str, value: Any, now_s: float, stamp_s: float | None, frame_id: str = "") -> str | None:
         latency = None if stamp_s is None else now_s - stamp_s
         if (latency is not None and self.settings.max_latency_s > 0.0 and name in ("operator", "agent")
                 and latency > self.settings.max_latency_s):
             return self._reject(name, InvalidInput("header.stamp", latency,
                                                    f"latency {latency:.3f} s > max_latency_s"))
-        self._in[name] = _Latest(value, now_s, latency)
+        self._in[name] = _Latest(value, now_s, latency, frame_id)
         return None
 
     def _on(self, name: str, convert: Any, msg: Any, now_s: float) -> str | None:
@@ -92,7 +93,7 @@ class SharedControlLoop:
             got = convert(msg)
         except (InvalidInput, TypeError, ValueError, AttributeError) as exc:
             return self._reject(name, exc)
-        return self._accept(name, got.value, now_s, got.stamp_s)
+        return self._accept(name, got.value, now_s, got.stamp_s, got.frame_id)
 
     def on_operator(self, msg: Any, now_s: float) -> str | None:
         """An operator ``Twist``/``TwistStamped`` arrived at ``now_s``; returns the rejection text or None."""
@@ -115,6 +116,14 @@ class SharedControlLoop:
         return self._on("scan", lambda m: points_from_scan(m, self.settings.scan_offset), msg, now_s)
 
     # -- tick -------------------------------------------------------------------------------------
+    def frame_warning(self) -> str:
+        """Non-empty when the goal's frame differs from the odometry's (the goal is read as odometry coordinates)."""
+        g, o = self._in["goal"], self._in["odom"]
+        if g.value is not None and o.value is not None and g.frame_id and o.frame_id and g.frame_id != o.frame_id:
+            return (f"goal frame {g.frame_id!r} differs from odometry frame {o.frame_id!r}: the goal is read as "
+                    f"{o.frame_id!r} coordinates (no tf lookup)")
+        return ""
+
     def _age(self, name: str, now_s: float) -> float | None:
         got = self._in[name]
         if got.value is None:
@@ -129,6 +138,7 @@ class SharedControlLoop:
             "operator_age_s": self._age("operator", now_s), "agent_age_s": self._age("agent", now_s),
             "operator_latency_s": self._in["operator"].latency_s, "agent_latency_s": self._in["agent"].latency_s,
             "rejected": sum(self.rejected.values()), "last_rejection": self.last_rejection,
+            "warning": self.frame_warning(),
         }
         odom_age = self._age("odom", now_s)
         if odom_age is None or odom_age > s.odom_timeout_s:

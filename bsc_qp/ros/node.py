@@ -118,6 +118,8 @@ class _Node:
             self.rospy.logerr_throttle(1.0, f"bsc_qp: tick failed, publishing zero: {type(exc).__name__}: {exc}")
             self._publish_zero()
             return
+        if out.status.get("warning"):
+            self.rospy.logwarn_once(f"bsc_qp: {out.status['warning']}")
         self._publish(out)
 
     def _twist_msg(self, v: float, w: float, vy: float = 0.0) -> Any:
