@@ -285,3 +285,15 @@ def test_shipped_launch_file_with_roslaunch(master, tmp_path):
     finally:
         _stop_group(proc)
         log.close()
+
+
+def test_rosrun_finds_the_node_script(master):
+    """``rosrun bsc_qp bsc_qp_node`` (rosbash + rospack-tools) runs the shipped script with the ROS interpreter."""
+    if shutil.which("rosrun") is None or shutil.which("rospack") is None:
+        pytest.skip("rosrun needs the Debian packages rosbash and rospack-tools")
+    env, _ = master
+    share = str(ROOT / "bsc_qp" / "ros" / "share")
+    out = subprocess.run(["rosrun", "bsc_qp", "bsc_qp_node", "--package-path"], capture_output=True, text=True,
+                         timeout=60, env=dict(env, ROS_PACKAGE_PATH=share,
+                                              PATH=f"{Path(ROS_PY).parent}{os.pathsep}{env.get('PATH', '')}"))
+    assert out.returncode == 0 and Path(out.stdout.strip()) == Path(share).resolve(), out.stderr
