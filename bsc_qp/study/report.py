@@ -65,8 +65,10 @@ NOTES: dict[str, str] = {
         "metrics: time_s is when the episode ended (the time limit), distance_m the distance driven until then. "
         "Such a time is a censored value, not a performance: the dynamic study's time test is run on the pairs "
         "that finished in both conditions, with the all-runs version (timed-out runs at the limit) beside it, "
-        "both labelled; the spread table uses finished runs only. Runs whose episode raised an exception have "
-        "empty metrics and the error text; they are left out of every pair (pairwise deletion) and counted."
+        "both labelled; the validation tests use all runs, as the paper's protocol did (their 'finished' column "
+        "shows how many timed out); the spread table uses finished runs only. Runs whose episode raised an "
+        "exception have empty metrics and the error text; they are left out of every pair (pairwise deletion) "
+        "and counted."
     ),
     "tests": (
         f"Two-sided Wilcoxon signed-rank tests (scipy.stats.wilcoxon, zero_method='wilcox'), level {ALPHA_LEVEL}; "
