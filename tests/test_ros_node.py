@@ -297,3 +297,36 @@ def test_rosrun_finds_the_node_script(master):
                          timeout=60, env=dict(env, ROS_PACKAGE_PATH=share,
                                               PATH=f"{Path(ROS_PY).parent}{os.pathsep}{env.get('PATH', '')}"))
     assert out.returncode == 0 and Path(out.stdout.strip()) == Path(share).resolve(), out.stderr
+
+
+def test_ros1_bag_reads_with_rosbag(tmp_path):
+    """Our ``.bag`` read by ROS 1's own ``rosbag`` (Debian python3-rosbag): types, md5 sums, counts, values."""
+    pytest.importorskip("rosbags", reason="the 'bag' extra is not installed")
+    from bsc_qp.bags import BagRecorder
+    from bsc_qp.sim.runner import run_episode
+
+    path = tmp_path / "run.bag"
+    with BagRecorder(path, goal=(1.0, 2.0)) as bag:
+        rec = run_episode("doorway", "linear", seed=2, observers=[bag])
+    code = (
+        "import json, sys, rosbag, importlib\n"
+        "b = rosbag.Bag(sys.argv[1])\n"
+        "out = {}\n"
+        "for c in b._get_connections():\n"
+        "    pkg, name = c.datatype.split('/')\n"
+        "    cls = getattr(importlib.import_module(pkg + '.msg'), name)\n"
+        "    out[c.topic] = [c.datatype, c.md5sum == cls._md5sum, b.get_message_count(c.topic)]\n"
+        "cmd = [m.linear.x for _, m, _ in b.read_messages(topics=['/cmd_vel'])]\n"
+        "print(json.dumps({'topics': out, 'cmd_v': cmd}))\n")
+    out = subprocess.run([ROS_PY, "-c", code, str(path)], capture_output=True, text=True, timeout=120)
+    if "No module named 'tf2_msgs'" in out.stderr:
+        pytest.skip("python3-tf2-msgs not installed")
+    assert out.returncode == 0, out.stderr[-2000:]
+    got = json.loads(out.stdout)
+    n = len(rec.series["t"])
+    assert set(got["topics"]) == {t for t, c in bag.counts.items() if c}  # no params given: no /bsc_qp/params
+    for topic, (datatype, md5_ok, count) in got["topics"].items():
+        assert md5_ok, (topic, datatype)
+        assert count == bag.counts[topic]
+    assert got["topics"]["/tf"][0] == "tf2_msgs/TFMessage" and got["topics"]["/odom"][2] == n
+    assert got["cmd_v"] == pytest.approx(list(rec.series["cmd_v"]), abs=1e-12)
