@@ -47,6 +47,10 @@ from bsc_qp.study.design import Condition, RunSpec, derive_seed
 from bsc_qp.study.runner import execute_runs
 from bsc_qp.study.store import read_rows, write_bytes_atomic, write_json_atomic
 
+#: Default output folder (git-ignored); the committed numbers the README quotes are in benchmarks/results/,
+#: refreshed only on purpose with --out benchmarks/results/...
+OUT = Path(__file__).resolve().parents[1] / "out" / "benchmarks"
+
 DELAYS_S = (0.0, 0.5, 1.0, 2.0)
 DRIFTS_RAD_PER_S = (0.0, 0.1, 0.3, 0.5)
 SCENARIOS = ("doorway", "construction", "lab")
@@ -317,7 +321,6 @@ def _floats(text: str) -> tuple[float, ...]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    here = Path(__file__).resolve().parent
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=3, help="seeds (simulated operators) per cell (default 3)")
     p.add_argument("--seed", type=int, default=0, help="base seed")
@@ -331,7 +334,8 @@ def main(argv: list[str] | None = None) -> int:
                         "name both as e.g. qp,qp:adaptive to compare them")
     p.add_argument("--drift-models", default=",".join(DRIFT_MODELS),
                    help="comma-separated drift models (gyro-bias, frame-rotation)")
-    p.add_argument("--out", type=Path, default=here / "results", help="folder for control.md/.json/_box.png")
+    p.add_argument("--out", type=Path, default=OUT / "control",
+                   help="folder for control.md/.json/_box.png (committed numbers: benchmarks/results)")
     p.add_argument(
         "--runs-dir",
         type=Path,

@@ -7,7 +7,8 @@ each a fresh estimator over the same ticks, with the standalone matcher pieces (
 ``match`` of one scan pair) timed in between, so all three are measured interleaved under the same
 machine load. Reports, per kind, the median and p99 over all batches, and the quietest batch's
 median with the spread of batch medians (the machine is shared: quote the quietest). Writes
-``benchmarks/results/bench_drift_estimator.json``.
+``bench_drift_estimator.json`` into ``--out`` (default ``out/benchmarks/``, git-ignored; the committed
+numbers are in ``benchmarks/results/``, refreshed with ``--out benchmarks/results``).
 
     python benchmarks/bench_drift_estimator.py [--batches 7] [--seconds 30]
 
@@ -16,7 +17,7 @@ paper's second study's faults (0.5-1.5 s input and visual delay) and 0.1 rad/s g
 ``run_episode(..., drift_compensation=True)`` against off, on held-out seeds (201, 202, ...; not
 used to tune anything), for ``qp`` and ``qp:adaptive``. Reports success, time, stall, robot-at-fault
 collisions, the navigation pose's worst position error against the truth, and the final bias
-estimate against the true bias; writes ``benchmarks/results/drift_compensation.json`` and a
+estimate against the true bias; writes ``drift_compensation.json`` (into ``--out``) and a
 picture ``drift_compensation.png``.
 
     python benchmarks/bench_drift_estimator.py --episodes 8 [--drift-model frame-rotation]
@@ -40,7 +41,9 @@ from bsc_qp.sim.scenarios import build_layout, load_scenario
 from bsc_qp.sim.sensors import LaserScanner
 from bsc_qp.sim.world import World
 
-RESULTS = Path(__file__).parent / "results"
+#: Output folder: out/benchmarks/ (git-ignored) unless --out DIR; the committed numbers are in benchmarks/results/
+#: and change only with --out benchmarks/results.
+RESULTS = Path(__file__).resolve().parents[1] / "out" / "benchmarks"
 DT = 0.05
 
 
@@ -142,7 +145,7 @@ def episodes(n: int, drift: float = 0.1, model: str = "gyro-bias") -> None:
               f"{v['runs_with_stall']:>9}{v['robot_at_fault_collisions']:>10}{v['median_max_pose_error_m']:>20.2f}")
     print(f"final bias estimate - true ({drift} rad/s) over {len(errs)} runs: median {np.median(errs):+.4f}, "
           f"max |err| {np.max(np.abs(errs)):.4f} rad/s")
-    RESULTS.mkdir(exist_ok=True)
+    RESULTS.mkdir(parents=True, exist_ok=True)
     slim = [{k: v for k, v in r.items() if not isinstance(v, list)} for r in runs]
     stem = "drift_compensation" if model == "gyro-bias" else f"drift_compensation_{model}"
     (RESULTS / f"{stem}.json").write_text(json.dumps(
@@ -197,7 +200,10 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--episodes", type=int, default=0, help="closed-loop on/off comparison over N seeds instead")
     ap.add_argument("--drift-model", default="gyro-bias", choices=("gyro-bias", "frame-rotation"))
+    ap.add_argument("--out", type=Path, default=RESULTS, help="output folder (committed numbers: benchmarks/results)")
     args = ap.parse_args()
+    global RESULTS
+    RESULTS = args.out
     if args.episodes > 0:
         episodes(args.episodes, model=args.drift_model)
         return
@@ -239,7 +245,7 @@ def main() -> None:
     ratio = rows["update_match"]["median_us"] / rows["update_predict"]["median_us"]
     print(f"match tick / predict tick (medians): {ratio:.1f}x; bias estimate at the end {bias_end[0]:+.4f} rad/s "
           f"(true +0.3000)")
-    RESULTS.mkdir(exist_ok=True)
+    RESULTS.mkdir(parents=True, exist_ok=True)
     meta = {"python": platform.python_version(), "machine": platform.machine(), "batches": args.batches,
             "seconds": args.seconds, "scan_points_median": float(np.median([len(p) for _, p, _ in inputs]))}
     out = {"meta": meta, "results": rows, "match_over_predict": ratio, "bias_end_rad_per_s": bias_end[0]}

@@ -15,7 +15,8 @@ same scans, over fewer calls. The three clearance methods ("auto" = the default,
 "grid", "points") are timed on a TurtleBot 2 and on a Jackal limited to 1 m/s.
 
 Run: ``python benchmarks/bench_dwa.py [--calls 3000] [--naive-calls 100]``.
-Writes ``benchmarks/results/bench_dwa.json``.
+Writes ``out/benchmarks/bench_dwa.json`` (``--out`` to change; the committed numbers are
+``benchmarks/results/bench_dwa.json``).
 """
 
 from __future__ import annotations
@@ -32,6 +33,10 @@ import numpy as np
 from bsc_qp.kinematics import DifferentialDrive
 from bsc_qp.sim.autonomy import DWAAgent, DWAConfig
 from bsc_qp.types import Pose2D, Twist
+
+#: Default output folder (git-ignored); the committed numbers the README quotes are in benchmarks/results/,
+#: refreshed only on purpose with --out benchmarks/results/...
+OUT = Path(__file__).resolve().parents[1] / "out" / "benchmarks"
 
 
 def scene_segments() -> np.ndarray:
@@ -166,6 +171,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--calls", type=int, default=3000)
     ap.add_argument("--naive-calls", type=int, default=100)
+    ap.add_argument("--out", type=Path, default=OUT / "bench_dwa.json", help="result file")
     args = ap.parse_args()
     robots = {
         "turtlebot2": DifferentialDrive.turtlebot2(),
@@ -188,7 +194,7 @@ def main() -> None:
                     f"p99={r['naive_p99_us']:.0f} us (x{r['speedup_median']:.0f})"
                 )
             print(line, flush=True)
-    path = Path(__file__).resolve().parent / "results" / "bench_dwa.json"
+    path = args.out
     path.parent.mkdir(parents=True, exist_ok=True)
     meta = {"python": platform.python_version(), "numpy": np.__version__, "machine": platform.machine()}
     path.write_text(json.dumps({"meta": meta, "results": results}, indent=2))

@@ -15,7 +15,8 @@ Usage::
 
     python benchmarks/bench_episode.py [--episodes 5] [--scenario doorway] [--controller qp]
 
-Writes ``benchmarks/results/bench_episode.json``.
+Writes ``out/benchmarks/bench_episode.json`` (``--out`` to change; the committed numbers are
+``benchmarks/results/bench_episode.json``).
 """
 
 from __future__ import annotations
@@ -34,6 +35,10 @@ from bsc_qp.sim.runner import Disturbance, run_episode
 from bsc_qp.sim.scenarios import build_layout, load_scenario
 from bsc_qp.sim.sensors import LaserScanner, ScannerConfig
 from bsc_qp.sim.world import World
+
+#: Default output folder (git-ignored); the committed numbers the README quotes are in benchmarks/results/,
+#: refreshed only on purpose with --out benchmarks/results/...
+OUT = Path(__file__).resolve().parents[1] / "out" / "benchmarks"
 
 STAGES = ("physics", "scanner", "dwa", "operator", "controller", "other")
 
@@ -61,7 +66,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--controller", default="qp")
     ap.add_argument("--delay", type=float, default=0.0)
     ap.add_argument("--drift", type=float, default=0.0)
-    ap.add_argument("--out", type=Path, default=Path(__file__).with_name("results") / "bench_episode.json")
+    ap.add_argument("--out", type=Path, default=OUT / "bench_episode.json")
     args = ap.parse_args(argv)
 
     # warm-up (imports, backend set-up, first-call caches): not counted

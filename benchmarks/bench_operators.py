@@ -21,7 +21,8 @@ Usage::
     python benchmarks/bench_operators.py [--operators 12] [--jobs 2] [--dynamic-operators 7] [--seed 0]
                                          [--only doorway/qp/delay]
 
-Writes ``benchmarks/results/bench_operators.json``.
+Writes ``out/benchmarks/bench_operators.json`` (``--out`` to change; the committed numbers are
+``benchmarks/results/bench_operators.json``).
 """
 
 from __future__ import annotations
@@ -40,6 +41,10 @@ import numpy as np
 
 from bsc_qp.sim.operators import OperatorParams, sample_operators
 from bsc_qp.sim.runner import Disturbance, run_episode
+
+#: Default output folder (git-ignored); the committed numbers the README quotes are in benchmarks/results/,
+#: refreshed only on purpose with --out benchmarks/results/...
+OUT = Path(__file__).resolve().parents[1] / "out" / "benchmarks"
 
 DOORWAY_CONDITIONS: tuple[tuple[str, Disturbance], ...] = (
     ("none", Disturbance()),
@@ -139,7 +144,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--seed", type=int, default=0, help="population seed (doorway; +1 for construction/lab)")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes")
     ap.add_argument("--only", default="", help="run only groups whose 'scenario/controller/condition' contains this")
-    ap.add_argument("--out", type=Path, default=Path(__file__).with_name("results") / "bench_operators.json")
+    ap.add_argument("--out", type=Path, default=OUT / "bench_operators.json")
     args = ap.parse_args(argv)
 
     specs = build_specs(args.operators, args.dynamic_operators, args.seed)

@@ -9,7 +9,7 @@ Usage::
 
     python benchmarks/bench_sim_safety.py [--controller qp] [--seeds 2]
 
-Writes ``benchmarks/results/bench_sim_safety_<controller>.json`` and prints one
+Writes ``out/benchmarks/bench_sim_safety_<controller>.json`` (``--out`` to change) and prints one
 line per cell plus the totals; exits non-zero if any robot-at-fault collision happened.
 """
 
@@ -23,6 +23,10 @@ from pathlib import Path
 
 from bsc_qp.sim.runner import Disturbance, run_episode
 
+#: Default output folder (git-ignored); the committed numbers the README quotes are in benchmarks/results/,
+#: refreshed only on purpose with --out benchmarks/results/...
+OUT = Path(__file__).resolve().parents[1] / "out" / "benchmarks"
+
 DELAYS_S = (0.0, 0.5, 1.0, 2.0)
 DRIFTS_RAD_PER_S = (0.0, 0.1, 0.3, 0.5)
 SCENARIOS = ("doorway", "construction", "lab")
@@ -32,6 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--controller", default="qp")
     ap.add_argument("--seeds", type=int, default=2)
+    ap.add_argument("--out", type=Path, default=None, help="result file (default out/benchmarks/...)")
     ap.add_argument("--scenarios", nargs="*", default=list(SCENARIOS))
     args = ap.parse_args(argv)
     rows = []
@@ -60,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
         "wall_s": round(time.perf_counter() - t0, 1),
         "rows": rows,
     }
-    out = Path(__file__).with_name("results") / f"bench_sim_safety_{args.controller}.json"
+    out = args.out or OUT / f"bench_sim_safety_{args.controller}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(summary, indent=1))
     print(f"{len(rows)} episodes, robot-at-fault collisions {at_fault}, success rate {summary['success_rate']:.2f}; "

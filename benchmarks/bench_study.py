@@ -2,7 +2,7 @@
 
 Runs ``bsc_qp.study.run_study("validation", ...)`` with ``--jobs`` workers (default 2) into a
 fresh temporary folder (report and figures included), prints the wall seconds and writes the
-measurement to ``benchmarks/results/bench_study.json`` (``--json`` to change): wall seconds,
+measurement to ``out/benchmarks/bench_study.json`` (``--json`` to change): wall seconds,
 runs, errors, jobs, runs per second, Python version, platform and CPU count. Target on a
 2-core machine: <= 180 s.
 
@@ -29,8 +29,12 @@ from bsc_qp.study.design import BSC_CONTROLLERS
 from bsc_qp.study.runner import run_study
 from bsc_qp.study.store import write_json_atomic
 
+#: Default output folder (git-ignored); the committed numbers the README quotes are in benchmarks/results/,
+#: refreshed only on purpose with --out benchmarks/results/...
+OUT = Path(__file__).resolve().parents[1] / "out" / "benchmarks"
+
 TARGET_S = 180.0
-RESULT_JSON = Path(__file__).resolve().parent / "results" / "bench_study.json"
+RESULT_JSON = OUT / "bench_study.json"
 
 
 def main(argv: list[str] | None = None) -> int:

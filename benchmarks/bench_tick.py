@@ -4,7 +4,7 @@ Inputs change every tick (a robot driving past 16 obstacle points whose
 positions move, operator and agent commands that wander), so no backend can
 coast on an unchanged problem. Reports median and p99 [us] over N ticks and
 the ratio of each median to the linear blend's, prints a table and writes
-``benchmarks/results/bench_tick.json``.
+``out/benchmarks/bench_tick.json`` (``--out`` to change).
 
     python benchmarks/bench_tick.py [--ticks 10000]
 """
@@ -22,7 +22,9 @@ import numpy as np
 
 from bsc_qp import BlendedQPController, DifferentialDrive, LinearBlendController, Pose2D, Twist, available_backends
 
-RESULTS = Path(__file__).parent / "results"
+#: Default output folder (git-ignored); the committed numbers the README quotes are in benchmarks/results/,
+#: refreshed only on purpose with --out benchmarks/results/...
+OUT = Path(__file__).resolve().parents[1] / "out" / "benchmarks"
 
 
 def make_inputs(n: int, seed: int = 0) -> list[tuple]:
@@ -55,6 +57,7 @@ def time_controller(ctrl, inputs) -> tuple[np.ndarray, int]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ticks", type=int, default=10000)
+    ap.add_argument("--out", type=Path, default=OUT / "bench_tick.json", help="result file")
     args = ap.parse_args()
     robot = DifferentialDrive.turtlebot2()
     inputs = make_inputs(args.ticks)
@@ -84,9 +87,9 @@ def main() -> None:
             f"{name:<24}{r['ticks']:>8}{r['median_us']:>12.1f}{r['p99_us']:>10.1f}"
             f"{r['ratio_to_linear']:>10.1f}{r['fallbacks']:>11}"
         )
-    RESULTS.mkdir(exist_ok=True)
     meta = {"python": platform.python_version(), "machine": platform.machine(), "obstacle_points": 16}
-    (RESULTS / "bench_tick.json").write_text(json.dumps({"meta": meta, "results": rows}, indent=2))
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps({"meta": meta, "results": rows}, indent=2))
 
 
 if __name__ == "__main__":

@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from bsc_qp.cli import build_parser, main
 from bsc_qp.sim.metrics import METRIC_NAMES
@@ -57,18 +58,22 @@ def test_plots_are_written(tmp_path):
 def test_demo_writes_a_table_and_pngs(tmp_path, capsys, monkeypatch):
     import dataclasses
 
-    import bsc_qp.sim.runner as runner
     from bsc_qp.sim.scenarios import load_scenario
 
-    real = runner.run_episode
+    real = run_episode
     short = dataclasses.replace(load_scenario("doorway"), time_limit_s=2.0)  # keep the test fast
 
     def fast(scenario, controller, **kw):
         return real(short, controller, **kw)
 
-    monkeypatch.setattr(runner, "run_episode", fast)
-    assert main(["demo", "--out", str(tmp_path)]) == 0
+    import bsc_qp.sim.cli as sim_cli
+
+    monkeypatch.setattr(sim_cli, "run_episode", fast)
+    assert main(["demo", "--out", str(tmp_path), "--no-progress"]) == 0
     text = capsys.readouterr().out
+    # the table explains itself: abbreviations and manual's fallbacks (the first second, no command yet)
+    assert "alpha_TV = total variation" in text and "op_dev = " in text and "mean_alpha = " in text
+    assert "first 1 s (20 ticks at 20 Hz)" in text
     for ctrl in ("qp", "linear", "manual"):
         assert f"\n{ctrl} " in text
         assert (tmp_path / f"doorway_{ctrl}.png").is_file()
@@ -104,5 +109,203 @@ def test_study_stubs_explain_a_missing_study_package(monkeypatch, capsys):
     assert "study" in parser.format_help() and "report" in parser.format_help()
     assert main(["study", "--anything"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("error: study needs the 'sim' extra") and len(err.strip().splitlines()) == 1
+    assert err.startswith("error: bsc-qp study needs the 'sim' extra") and len(err.strip().splitlines()) == 1
     assert main(["report"]) == 2
+
+
+
+# --- a user's first hour (issue 10): one line and exit 2 for every bad invocation, no traceback ---------------
+def _one_line_exit_2(capsys, argv: list[str]) -> str:
+    import pytest
+
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err and "usage:" not in err, err
+    return err
+
+
+def test_usage_errors_are_one_line(capsys):
+    assert "argument --seed: --seed must be an integer >= 0, got 'abc'" in _one_line_exit_2(capsys, ["run", "--seed",
+                                                                                                   "abc"])
+    assert "argument --controller: invalid choice: 'foo'" in _one_line_exit_2(capsys, ["run", "--controller", "foo"])
+    assert "invalid choice: 'fly'" in _one_line_exit_2(capsys, ["fly"])
+    assert "the following arguments are required: --out" in _one_line_exit_2(capsys, ["replay", "x.json"])
+    assert "cannot write a .exe image" in _one_line_exit_2(capsys, ["run", "--plot", "p.exe"])
+
+
+def test_help_shows_defaults_and_rates_and_version(capsys):
+    import pytest
+
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "control rate [Hz]" in text and "(default: 20.0)" in text and "physics rate [Hz]" in text
+    assert "(default: 100.0)" in text and "(default: doorway)" in text
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0 and capsys.readouterr().out.startswith("bsc-qp ")
+
+
+def test_sim_exports_sample_operators():
+    from bsc_qp.sim import OperatorParams, sample_operators
+
+    assert len(sample_operators(2, 0)) == 2 and isinstance(sample_operators(1, 0)[0], OperatorParams)
+
+
+def _no_episode(monkeypatch):
+    import bsc_qp.sim.cli as sim_cli
+
+    def refuse(*a, **k):
+        raise AssertionError("the episode ran before the output path was checked")
+
+    monkeypatch.setattr(sim_cli, "run_episode", refuse)
+
+
+def test_output_paths_are_checked_before_any_work(tmp_path, capsys, monkeypatch):
+    _no_episode(monkeypatch)
+    assert main(["run", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err == f"error: {tmp_path} is a directory; give a file name\n"
+    missing = tmp_path / "nonexistent" / "x" / "run.json"
+    assert main(["run", "--out", str(missing)]) == 2
+    err = capsys.readouterr().err
+    assert str(missing) in err and ".tmp" not in err and "does not exist" in err
+    assert main(["run", "--plot", str(tmp_path)]) == 2
+    assert main(["plot", str(tmp_path / "r.json"), "--out", str(missing.with_suffix(".png"))]) == 2
+    assert main(["replay", str(tmp_path / "r.json"), "--out", str(tmp_path / "no" / "a.gif")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+def test_atomic_writer_errors_name_the_users_path_and_files_get_umask_modes(tmp_path):
+    import os
+
+    import pytest
+
+    from bsc_qp.sim.files import write_text_atomic
+
+    old = os.umask(0o022)
+    try:
+        write_text_atomic(tmp_path / "run.json", "{}")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "run.json").stat().st_mode & 0o777 == 0o644  # like PNG/CSV outputs, not mkstemp's 0600
+    assert [p.name for p in tmp_path.iterdir()] == ["run.json"]  # no temporary file left
+    with pytest.raises(FileNotFoundError) as exc:
+        write_text_atomic(tmp_path / "missing" / "run.json", "{}")
+    assert exc.value.filename == str(tmp_path / "missing" / "run.json")
+
+
+def test_record_and_plot_modes_and_a_plot_without_suffix(tmp_path):
+    import os
+
+    rec = _short_record()
+    old = os.umask(0o022)
+    try:
+        rec.to_json(tmp_path / "run.json")
+        out = plot_episode(rec, tmp_path / "p_noext")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "run.json").stat().st_mode & 0o777 == 0o644
+    assert out == tmp_path / "p_noext" and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"  # the path said, as PNG
+    assert not (tmp_path / "p_noext.png").exists()
+
+
+def _short_record(controller: str = "qp"):
+    import dataclasses
+
+    from bsc_qp.sim.scenarios import load_scenario
+
+    short = dataclasses.replace(load_scenario("doorway"), time_limit_s=3.0)
+    return run_episode(short, controller, seed=0, disturbance=Disturbance(delay_s=0.5))
+
+
+def test_broken_pipe_is_quiet(capsys, monkeypatch):
+    import io
+
+    class Closed(io.StringIO):
+        def write(self, s):
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def fileno(self):
+            raise OSError("no descriptor")
+
+    monkeypatch.setattr(sys, "stdout", Closed())
+    assert main(["run", "--scenario", "no_such_scenario_name_x"]) == 2  # errors still go to stderr
+    monkeypatch.setattr("bsc_qp.sim.cli.run_episode", lambda *a, **k: _short_record())
+    assert main(["run", "--no-progress"]) == 141
+    assert "Traceback" not in capsys.readouterr().err
+
+
+def test_core_only_install_explains_the_missing_extra(tmp_path):
+    """Without pymunk (core-only install) --help works and every sim command says which extra to install."""
+    study = ["study", "validation", "--operators", "1", "--no-progress", "--out", str(tmp_path / "s")]
+    script = (
+        "import sys\n"
+        "sys.modules['pymunk'] = None  # as if not installed\n"
+        "from bsc_qp.cli import main\n"
+        f"codes = [main([c]) for c in ('run', 'demo', 'plot', 'replay')] + [main({study!r})]\n"
+        "print('CODES', codes)\n"
+    )
+    res = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert "CODES [2, 2, 2, 2, 2]" in res.stdout
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 5 and all(ln.startswith("error: bsc-qp ") and "pip install -e '.[sim]'" in ln
+                                    for ln in lines), res.stderr
+    assert "Traceback" not in res.stderr
+    helped = subprocess.run([sys.executable, "-c", "import sys; sys.modules['pymunk'] = None\n"
+                             "from bsc_qp.cli import main; sys.exit(main(['--help']))"],
+                            capture_output=True, text=True, timeout=120)
+    assert helped.returncode == 0 and "run" in helped.stdout and "Traceback" not in helped.stderr
+
+
+def test_progress_bar_shows_simulated_time():
+    import io
+
+    from bsc_qp.sim.cli import Progress
+
+    buf = io.StringIO()
+    bar = Progress(3.0, "doorway qp", enabled=True, file=buf)
+    from types import SimpleNamespace
+
+    for k in range(60):
+        bar(SimpleNamespace(t=0.05 * k, dt=0.05))
+    bar.close()
+    assert "doorway qp" in buf.getvalue() and "sim s" in buf.getvalue()
+    quiet = io.StringIO()
+    Progress(3.0, "x", enabled=False, file=quiet).close()
+    assert quiet.getvalue() == ""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="signals a process group")
+def test_ctrl_c_on_a_study_is_one_line_and_keeps_finished_runs(tmp_path):
+    """Ctrl-C reaches the whole foreground group (main, forkserver, workers): one line, exit 130, rows kept."""
+    import os
+    import signal
+    import time
+
+    from bsc_qp.study.store import read_rows
+
+    out = tmp_path / "study"
+    cmd = [sys.executable, "-m", "bsc_qp", "study", "validation", "--operators", "1", "--controllers", "qp",
+           "--jobs", "2", "--no-progress", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120.0
+        while not (out / "runs.csv").is_file() or not read_rows(out / "runs.csv"):
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "study made no progress"
+            time.sleep(0.1)
+        os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does
+        _, err = proc.communicate(timeout=60.0)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    text = err.decode()
+    assert proc.returncode == 130, text[-2000:]
+    assert "Traceback" not in text and "KeyboardInterrupt" not in text, text[-2000:]
+    assert text.strip().splitlines()[-1].startswith("terminated: finished runs are kept in")
+    assert len(read_rows(out / "runs.csv")) >= 1

@@ -14,9 +14,31 @@ from typing import Any
 
 from .store import load_path
 
-__all__ = ["OVERLAY_COLUMNS", "box_plot", "draw_geometry_safe", "overlay_panels", "trajectory_overlay"]
+__all__ = ["OVERLAY_COLUMNS", "box_plot", "condition_label", "draw_geometry_safe", "overlay_panels",
+           "trajectory_overlay"]
 
 _LABELS = {"time_s": "time [s]", "distance_m": "distance [m]"}
+
+
+def condition_label(condition: str) -> str:
+    """A condition's name written out: ``bsc`` -> ``BSC``, ``delay_1.0`` -> ``BSC + 1 s delay``, ...
+
+    Unknown names are returned unchanged.
+    """
+    if condition == "manual":
+        return "manual"
+    if condition == "bsc":
+        return "BSC"
+    kind, _, value = condition.partition("_")
+    try:
+        v = float(value)
+    except ValueError:
+        return condition
+    if kind == "delay":
+        return f"BSC + {v:g} s delay"
+    if kind == "drift":
+        return f"BSC + {v:g} rad/s drift"
+    return condition
 
 
 def _plt() -> Any:
@@ -61,26 +83,41 @@ def box_plot(
         squeeze=False,
         sharey=True,
     )
+    timed_out_shown = False
     for ax, ctrl in zip(axes[0], controllers, strict=True):
-        data, labels = [], []
+        data, labels, failed = [], [], []
         for sc in scenarios:
             for cond in conditions:
-                vals = [
-                    float(r[metric])
+                sel = [
+                    r
                     for r in rs
                     if r["scenario"] == sc
                     and r["condition"] == cond
                     and r["controller"] in (ctrl, "manual")
                     and (r["controller"] == "manual") == (cond == "manual")
                 ]
-                if vals:
-                    data.append(vals)
-                    labels.append(cond if len(scenarios) == 1 else f"{sc}\n{cond}")
+                if sel:
+                    data.append([float(r[metric]) for r in sel])
+                    failed.append([float(r[metric]) for r in sel if not r["success"]])
+                    name = condition_label(cond)
+                    labels.append(name if len(scenarios) == 1 else f"{sc}\n{name}")
         if data:
             ax.boxplot(data, tick_labels=labels)
-        ax.set_title(f"{study}: {ctrl}")
-        ax.tick_params(axis="x", labelrotation=45 if len(scenarios) == 1 else 0, labelsize=8)
+            for k, vals in enumerate(data, start=1):  # n per box, above the plot area
+                ax.annotate(f"n={len(vals)}", xy=(k, 1.0), xycoords=("data", "axes fraction"), xytext=(0, 2),
+                            textcoords="offset points", ha="center", va="bottom", fontsize=7, color="0.3")
+            for k, vals in enumerate(failed, start=1):
+                if vals:  # timed-out runs: their time is the time limit, not a finish time
+                    ax.plot([k] * len(vals), vals, ls="", marker="x", color="tab:red", ms=7, mew=1.5,
+                            label=None if timed_out_shown else "did not finish (time limit)")
+                    timed_out_shown = True
+        ax.set_title(f"{study}: manual vs {ctrl}", fontsize=10, pad=14)
+        ax.tick_params(axis="x", labelrotation=45 if len(scenarios) == 1 else 0, labelsize=7)
+        for lab in ax.get_xticklabels():
+            lab.set_horizontalalignment("right" if len(scenarios) == 1 else "center")
         ax.grid(axis="y", alpha=0.3)
+    if timed_out_shown:
+        fig.legend(loc="upper right", fontsize=8, frameon=False)
     axes[0][0].set_ylabel(_LABELS.get(metric, metric))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -134,6 +171,17 @@ def _landmarks(geometry: Any) -> list[tuple[float, float]]:
             if geometry.get(key):
                 pts.append((float(geometry[key][0]), float(geometry[key][1])))
         pts += [(float(q[0]), float(q[1])) for q in geometry.get("route") or []]
+    except (TypeError, ValueError, IndexError):
+        return []
+    return [q for q in pts if math.isfinite(q[0]) and math.isfinite(q[1])]
+
+
+def _wall_points(geometry: Any) -> list[tuple[float, float]]:
+    """Both ends of every wall (the room belongs in the overlay's view)."""
+    if not isinstance(geometry, Mapping):
+        return []
+    try:
+        pts = [(float(p[0]), float(p[1])) for a, b, *_ in geometry.get("walls") or [] for p in (a, b)]
     except (TypeError, ValueError, IndexError):
         return []
     return [q for q in pts if math.isfinite(q[0]) and math.isfinite(q[1])]
@@ -194,6 +242,9 @@ def trajectory_overlay(
     for x, y in _landmarks(next(iter(paths.values()))["geometry"]):
         xs.append(x)
         ys.append(y)
+    for x, y in _wall_points(next(iter(paths.values()))["geometry"]):  # the whole room, not cut at the right
+        xs.append(x)
+        ys.append(y)
     margin_m = 0.1 * max(max(xs) - min(xs), max(ys) - min(ys), 1.0)
     xlim = (min(xs) - margin_m, max(xs) + margin_m)
     ylim = (min(ys) - margin_m, max(ys) + margin_m)
@@ -215,12 +266,20 @@ def trajectory_overlay(
         ax.set_xlim(*xlim)
         ax.set_ylim(*ylim)
         ax.set_aspect("equal", adjustable="box")
-        ax.set_title(f"{ctrl} / {cond} (n={len(sel)})", fontsize=9)
+        name = "manual" if ctrl == "manual" else f"{ctrl} / {condition_label(cond)}"
+        ax.set_title(f"{name} (n={len(sel)})", fontsize=9)
         ax.tick_params(labelsize=7)
     for k in range(len(panels), nrows * ncols):
         axes[k // ncols][k % ncols].set_axis_off()
-    fig.suptitle(f"{study} - {scenario}: true paths [m], colour = operator (dotted = goal not reached)", fontsize=11)
-    fig.tight_layout()
+    import matplotlib.lines as mlines
+
+    operators = sorted({int(r["operator"]) for r in rs})
+    handles = [mlines.Line2D([], [], color=f"C{o % 10}", lw=1.5, label=f"operator {o}") for o in operators]
+    handles.append(mlines.Line2D([], [], color="0.3", ls=":", lw=1.5, label="did not finish"))
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 8), fontsize=8, frameon=False)
+    fig.suptitle(f"{study} - {scenario}: true paths [m], one colour per operator (dotted = goal not reached)",
+                 fontsize=11)
+    fig.tight_layout(rect=(0.0, 0.03, 1.0, 0.97))
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return True

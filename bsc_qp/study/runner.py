@@ -189,7 +189,8 @@ class _SigtermGuard:
     def __enter__(self) -> _SigtermGuard:
         if threading.current_thread() is threading.main_thread():
             try:
-                self.previous = signal.signal(signal.SIGTERM, self._handle)
+                # Ctrl-C (SIGINT) stops a study like SIGTERM: one line, finished rows kept, no traceback
+                self.previous = {sig: signal.signal(sig, self._handle) for sig in (signal.SIGTERM, signal.SIGINT)}
                 self.installed = True
             except (ValueError, OSError):  # e.g. an embedding interpreter without signals
                 self.installed = False
@@ -197,7 +198,8 @@ class _SigtermGuard:
 
     def __exit__(self, *exc: object) -> None:
         if self.installed:
-            signal.signal(signal.SIGTERM, self.previous if self.previous is not None else signal.SIG_DFL)
+            for sig, previous in self.previous.items():
+                signal.signal(sig, previous if previous is not None else signal.SIG_DFL)
             self.installed = False
 
     def _handle(self, signum: int, frame: Any) -> None:
@@ -306,7 +308,12 @@ MAX_WORKER_KILLS: int = 2
 
 
 def _new_pool(jobs: int) -> ProcessPoolExecutor:
-    return ProcessPoolExecutor(max_workers=jobs, mp_context=_mp_context())
+    return ProcessPoolExecutor(max_workers=jobs, mp_context=_mp_context(), initializer=_ignore_sigint)
+
+
+def _ignore_sigint() -> None:
+    """Workers leave Ctrl-C to the main process, which stops them (no traceback from every worker)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _kill_pool(pool: ProcessPoolExecutor) -> None:
