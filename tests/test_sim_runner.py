@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 
 import numpy as np
 import pytest
@@ -192,3 +193,15 @@ def test_absurd_time_limit_of_a_scenario_object_is_a_clear_error() -> None:
     scen = dataclasses.replace(load_scenario("doorway"), time_limit_s=1e308)
     with pytest.raises(ConfigurationError, match="time_limit_s=1e\\+308 is invalid: must be <= 3600"):
         run_episode(scen, "qp")
+
+
+def test_absurd_disturbances_are_clear_errors() -> None:
+    from bsc_qp.exceptions import ConfigurationError
+
+    for kw, needle in (({"delay_s": 1e308}, "delay_s=1e+308 is invalid: must be <= 3600 [s]"),
+                       ({"delay_range_s": (0.0, 1e9)}, "<= 3600"),
+                       ({"drift_rad_per_s": 1e300}, "magnitude must be <= 6.283"),
+                       ({"yaw_bias_rad_per_s": -50.0}, "magnitude must be <= 6.283"),
+                       ({"jitter_s": float("nan")}, "must be a finite number")):
+        with pytest.raises(ConfigurationError, match=re.escape(needle)):
+            Disturbance(**kw)

@@ -53,6 +53,10 @@ __all__ = ["Disturbance", "LatencyChannel", "VisualDelay", "OdometryDrift", "Gyr
 DRIFT_MODELS = ("gyro-bias", "frame-rotation")
 
 _EPS_S = 1e-9  # float slack when comparing sim times [s]
+#: Largest latency a Disturbance accepts [s]: the longest episode (an hour); beyond it no command ever arrives.
+MAX_LATENCY_S = 3600.0
+#: Largest drift or yaw-bias rate a Disturbance accepts [rad/s] (a full turn per second; the paper's are 0.1-0.5).
+MAX_RATE_RAD_PER_S = 2.0 * math.pi
 
 
 class LatencyChannel:
@@ -206,9 +210,10 @@ class OdometryDrift:
         phi = self.drift_rad_per_s * t
         if phi == 0.0:
             return true_pose
-        c, s = math.cos(phi), math.sin(phi)
-        dx, dy = true_pose.x - self.start.x, true_pose.y - self.start.y
-        return Pose2D(self.start.x + c * dx - s * dy, self.start.y + s * dx + c * dy, true_pose.theta + phi)
+        # p_odom = s + R(phi) (p - s): the start pose turned by phi, applied to the offset from the start
+        offset = np.array([[true_pose.x - self.start.x, true_pose.y - self.start.y]])
+        x, y = Pose2D(self.start.x, self.start.y, phi).to_world(offset)[0]
+        return Pose2D(float(x), float(y), true_pose.theta + phi)
 
 
 class GyroBiasDrift:
@@ -255,14 +260,12 @@ class GyroBiasDrift:
         if t < self._t:
             raise ConfigurationError("t", t, f"odometry reads must be in time order (last {self._t} s)")
         prev = self._last_true
-        c, s = math.cos(prev.theta), math.sin(prev.theta)
-        dx, dy = true_pose.x - prev.x, true_pose.y - prev.y
-        fwd, lat = c * dx + s * dy, -s * dx + c * dy
+        # the true motion as a chord in the previous body frame, applied along the odometry's own heading
+        fwd, lat = prev.to_local(np.array((true_pose.x, true_pose.y)))[0]
         dth = true_pose.theta - prev.theta
         o = self._odom
-        co, so = math.cos(o.theta), math.sin(o.theta)
-        self._odom = Pose2D(o.x + co * fwd - so * lat, o.y + so * fwd + co * lat,
-                            o.theta + dth + self.drift_rad_per_s * (t - self._t))
+        x, y = o.to_world(np.array((fwd, lat)))[0]
+        self._odom = Pose2D(float(x), float(y), o.theta + dth + self.drift_rad_per_s * (t - self._t))
         self._last_true = true_pose
         self._t = t
         return self._odom
@@ -330,15 +333,18 @@ class Disturbance:
         if self.drift_model not in DRIFT_MODELS:
             raise ConfigurationError("drift_model", self.drift_model, f"choose one of {list(DRIFT_MODELS)}")
         for name in ("delay_s", "jitter_s", "visual_delay_s"):
-            number(name, getattr(self, name), minimum=0.0, unit="s")
+            number(name, getattr(self, name), minimum=0.0, maximum=MAX_LATENCY_S, unit="s")
         for name in ("delay_range_s", "visual_delay_range_s"):
             r = getattr(self, name)
             if r is not None:
-                if len(r) != 2 or not all(math.isfinite(x) for x in r) or not (0 <= r[0] <= r[1]):
-                    raise ConfigurationError(name, r, "expected (min, max) with 0 <= min <= max [s]")
+                if len(r) != 2 or not all(math.isfinite(x) for x in r) or not (0 <= r[0] <= r[1] <= MAX_LATENCY_S):
+                    requirement = f"expected (min, max) with 0 <= min <= max <= {MAX_LATENCY_S:g} [s]"
+                    raise ConfigurationError(name, r, requirement)
                 object.__setattr__(self, name, (float(r[0]), float(r[1])))
         for name in ("drift_rad_per_s", "yaw_bias_rad_per_s"):
-            number(name, getattr(self, name), unit="rad/s")
+            if abs(number(name, getattr(self, name), unit="rad/s")) > MAX_RATE_RAD_PER_S:
+                raise ConfigurationError(name, getattr(self, name), f"magnitude must be <= {MAX_RATE_RAD_PER_S:.4g} "
+                                         "[rad/s] (a full turn per second)")
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Disturbance:

@@ -22,6 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from .geometry import box_corners
+
 __all__ = ["draw_geometry", "plot_episode", "plot_overlay", "episode_figure", "overlay_figure", "plot_format",
            "describe_disturbance", "PLOT_FORMATS", "time_step_s"]
 
@@ -89,10 +91,7 @@ def draw_geometry(ax: Any, geometry: dict, labels: bool = True) -> None:
         if labels and label:
             ax.text(center[0], center[1] + radius + 0.04, label, **text_kw)
     for center, size, angle, label in geometry.get("boxes", []):
-        w, h = 0.5 * size[0], 0.5 * size[1]
-        c, s = math.cos(angle), math.sin(angle)
-        pts = [(center[0] + c * x - s * y, center[1] + s * x + c * y) for x, y in ((-w, -h), (w, -h), (w, h), (-w, h))]
-        ax.add_patch(Polygon(pts, closed=True, color="tab:brown", zorder=2))
+        ax.add_patch(Polygon(box_corners(center, size, angle), closed=True, color="tab:brown", zorder=2))
         if labels and label:
             ax.text(center[0], center[1] + 0.5 * math.hypot(*size) + 0.04, label, **text_kw)
     route = np.asarray(geometry.get("route", []), dtype=float).reshape(-1, 2)

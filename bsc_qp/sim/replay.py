@@ -136,7 +136,7 @@ def animate_record(record: Any, path: str | Path, *, fps: float = 10.0, speed: f
     _limits(ax, record.geometry, [xy, *record.people_paths])
     ax.plot(xy[:, 0], xy[:, 1], color="0.75", lw=1.0, zorder=3)
     trail, = ax.plot([], [], color="tab:blue", lw=2.0, zorder=6, label="path so far")
-    scan_pts = ax.scatter([], [], s=3, color="tab:red", zorder=7, label="scan")
+    scan_pts = ax.scatter([], [], s=3, color="tab:red", zorder=7, label="scan" if scans is not None else None)
     r = float(record.geometry.get("robot_radius_m", 0.2))
     body = Circle((xy[0, 0], xy[0, 1]), r, fc="white", ec="k", lw=1.2, zorder=8)
     ax.add_patch(body)

@@ -124,10 +124,8 @@ class LaserScanner:
 
     # ------------------------------------------------------------------ backends
     def _ranges_numpy(self, pose: Pose2D) -> np.ndarray:
-        c, s = math.cos(pose.theta), math.sin(pose.theta)
-        dr = self._dir_robot
-        dx = c * dr[:, 0] - s * dr[:, 1]  # (B,) beam directions, map frame
-        dy = s * dr[:, 0] + c * dr[:, 1]
+        dirs = Pose2D(0.0, 0.0, pose.theta).to_world(self._dir_robot)  # (B, 2) beam directions, map frame
+        dx, dy = dirs[:, 0], dirs[:, 1]
         dxc, dyc = dx[:, None], dy[:, None]
         ox, oy = pose.x, pose.y
         best = self._inf_beams.copy()
@@ -154,12 +152,11 @@ class LaserScanner:
         return best
 
     def _ranges_pymunk(self, pose: Pose2D) -> np.ndarray:
-        c, s = math.cos(pose.theta), math.sin(pose.theta)
         rmax = self.config.max_range_m
         out = np.full(len(self.angles_rad), np.inf)
         query = self.world.space.segment_query_first
-        for i, (bx, by) in enumerate(self._dir_robot):
-            dx, dy = c * bx - s * by, s * bx + c * by
+        dirs = Pose2D(0.0, 0.0, pose.theta).to_world(self._dir_robot)  # beam directions, map frame
+        for i, (dx, dy) in enumerate(dirs.tolist()):
             info = query((pose.x, pose.y), (pose.x + rmax * dx, pose.y + rmax * dy), 0.0, self._filter)
             if info is not None:
                 out[i] = info.alpha * rmax

@@ -227,7 +227,9 @@ def trajectory_overlay(
     out = Path(out_dir)
     rs = [r for r in rows if r["study"] == study and r["scenario"] == scenario and r["path_file"]]
     paths: dict[str, dict[str, Any]] = {}
-    for r in rs:
+    from tqdm import tqdm  # a bar on a terminal only (disable=None): a full study has hundreds of path files
+
+    for r in tqdm(rs, desc=f"report: {study} {scenario} paths", unit="run", disable=None, leave=False):
         if r["path_file"] not in paths:
             p = load_path(out / r["path_file"])
             if p is not None and p["x"].size:

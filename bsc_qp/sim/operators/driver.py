@@ -115,7 +115,12 @@ class SimulatedOperator:
 
 
 def _move_points(pts: np.ndarray, seen_pose: Pose2D, pose: Pose2D) -> np.ndarray:
-    """Scan points in the frame of ``seen_pose`` re-expressed in the frame of ``pose`` [m]."""
+    """Scan points in the frame of ``seen_pose`` re-expressed in the frame of ``pose`` [m].
+
+    The one frame change not written with ``Pose2D.to_world``: ``Pose2D(ox, oy, dth).to_world(pts)`` is the
+    same transform but adds the offset first, ``ox + c x - s y`` instead of ``c x - s y + ox``; the last-bit
+    difference grows through a contact-rich episode, and records are kept bit-identical (tests/golden).
+    """
     if len(pts) == 0:
         return pts
     dth = seen_pose.theta - pose.theta

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ...types import Pose2D
 from ..geometry import box_edges, points_segments_distance, polyline_distance, resample_polyline
 from .model import BoxObstacle, CircleObstacle, Scenario, Wall
 
@@ -46,9 +47,7 @@ def static_clearance(points: np.ndarray, walls: tuple[Wall, ...], circles: tuple
     for i, bx in enumerate(boxes):
         a, b = box_edges(bx.center, bx.size_m, bx.angle_rad)
         d = points_segments_distance(points, a, b).min(axis=1)
-        loc = (points - np.asarray(bx.center)) @ np.array(
-            [[math.cos(bx.angle_rad), -math.sin(bx.angle_rad)], [math.sin(bx.angle_rad), math.cos(bx.angle_rad)]]
-        )
+        loc = Pose2D(bx.center[0], bx.center[1], bx.angle_rad).to_local(points)  # points in the box's frame
         inside = (np.abs(loc[:, 0]) <= 0.5 * bx.size_m[0]) & (np.abs(loc[:, 1]) <= 0.5 * bx.size_m[1])
         cols.append(np.where(inside, -d, d)[:, None])
         names.append(f"boxes[{i}]" + (f" ({bx.label})" if bx.label else ""))
