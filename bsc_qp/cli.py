@@ -24,7 +24,7 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import Any, NoReturn
 
-__all__ = ["main", "build_parser", "fail", "seed_type"]
+__all__ = ["main", "build_parser", "fail"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -38,17 +38,6 @@ def fail(message: str) -> int:
     """Print one ``error: message`` line to stderr; return exit code 2."""
     print(f"error: {message}", file=sys.stderr)
     return 2
-
-
-def seed_type(text: str) -> int:
-    """argparse type of ``--seed``: an integer >= 0 (numpy's SeedSequence rejects negatives)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--seed must be an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"--seed must be >= 0, got {value}")
-    return value
 
 
 def _version() -> str:

@@ -9,7 +9,7 @@ import pytest
 
 from bsc_qp.exceptions import ConfigurationError
 from bsc_qp.sim.geometry import polyline_distance
-from bsc_qp.sim.scenarios import Scenario, ScenarioError, build_layout, list_scenarios, load_scenario
+from bsc_qp.sim.scenarios import ScenarioError, build_layout, list_scenarios, load_scenario, parse_scenario
 
 
 def test_builtin_scenarios_load():
@@ -38,7 +38,7 @@ def test_doorway_geometry_matches_the_paper():
 def test_round_trip_through_dict():
     for name in list_scenarios():
         s = load_scenario(name)
-        assert Scenario.from_dict(s.to_dict()) == s
+        assert parse_scenario(s.to_dict(), name) == s
 
 
 @pytest.mark.parametrize("name", ["construction", "lab"])

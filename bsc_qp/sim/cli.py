@@ -7,7 +7,9 @@ Examples::
     bsc-qp plot run.json                     # re-plot a saved record (run.png beside it)
     bsc-qp replay run.json --out run.gif     # animate it (.mp4 where ffmpeg is installed)
 
-Outputs are checked before any simulation runs, and errors name the path given.
+Outputs are checked before any simulation runs, and errors name the path given. A user error is raised
+as ``ValueError`` (or a :class:`~bsc_qp.exceptions.BscQPError`); :func:`bsc_qp.cli.main` prints it as one
+``error: ...`` line and exits 2.
 """
 
 from __future__ import annotations
@@ -17,7 +19,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..cli import fail, seed_type
 from .controllers import ALPHA_LAWS, CONTROLLERS
 from .disturbances import DRIFT_MODELS, Disturbance
 from .files import check_output_path
@@ -68,6 +69,17 @@ class Progress:
     def close(self) -> None:
         """Remove the bar."""
         self._bar.close()
+
+
+def seed_type(text: str) -> int:
+    """argparse type of ``--seed``: an integer >= 0 (numpy's SeedSequence rejects negatives)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--seed must be an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"--seed must be >= 0, got {value}")
+    return value
 
 
 def _plot_path(text: str) -> Path:
@@ -187,7 +199,7 @@ def _format_metrics(rec: Any) -> str:
 def _cmd_run(args: argparse.Namespace) -> int:
     why = _check_outputs(args.out, args.plot, args.bag)
     if why is not None:
-        return fail(why)
+        raise ValueError(why)
     dist = _disturbance(args)
     scen = load_scenario(args.scenario)
     from ..bags.cli import episode_bag
@@ -223,11 +235,11 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     out: Path = args.out
     if out.exists() and not out.is_dir():
-        return fail(f"{out} is a file; --out names a folder")
+        raise ValueError(f"{out} is a file; --out names a folder")
     out.mkdir(parents=True, exist_ok=True)
     why = check_output_path(out / "doorway_qp.png")
     if why is not None:
-        return fail(why)
+        raise ValueError(why)
     dist = Disturbance(delay_s=1.0, drift_rad_per_s=0.3)
     scen = load_scenario("doorway")
     records = []
@@ -268,7 +280,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else args.record.with_suffix(".png")
     why = _check_outputs(out)
     if why is not None:
-        return fail(why)
+        raise ValueError(why)
     rec = _load_record(args.record)
     from .plotting import plot_episode
 
@@ -280,10 +292,10 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     for name in ("fps", "speed"):
         v = getattr(args, name)
         if not (v > 0 and v < 1e3):
-            return fail(f"--{name} must be a number in (0, 1000), got {v}")
+            raise ValueError(f"--{name} must be a number in (0, 1000), got {v}")
     why = _check_outputs(args.out)
     if why is not None:
-        return fail(why)
+        raise ValueError(why)
     rec = _load_record(args.record)
     from .replay import animate_record
 

@@ -193,15 +193,8 @@ class Scenario:
         """The robot model of this scenario (preset plus overrides)."""
         return getattr(DifferentialDrive, self.robot_preset)(**dict(self.robot_overrides))
 
-    @classmethod
-    def from_dict(cls, data: dict[str, Any], source: str = "<dict>") -> Scenario:
-        """Parse and validate a scenario dict (the JSON shape). Raises :class:`ScenarioError`."""
-        from .loading import parse_scenario
-
-        return parse_scenario(data, source)
-
     def to_dict(self) -> dict[str, Any]:
-        """The JSON shape of this scenario (round-trips through :meth:`from_dict`).
+        """The JSON shape of this scenario (round-trips through :func:`~bsc_qp.sim.scenarios.parse_scenario`).
 
         The JSON shape is the dataclasses' own, field by field, except ``robot``
         (``{"preset", "overrides"}``) and the start pose (``[x, y, theta]``).
