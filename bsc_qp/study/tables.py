@@ -56,6 +56,13 @@ def _ci(ci: Any, spec: str = ".2f") -> str:
     return f"[{fmt(ci[0], spec)}, {fmt(ci[1], spec)}]"
 
 
+def _effect(value: Any, ci: Any, spec: str = ".2f") -> str:
+    """A median difference with its interval; ``-`` without pairs."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "-"
+    return f"{fmt(value, spec)} {_ci(ci, spec)}"
+
+
 def table(header: Sequence[str], body: Sequence[Sequence[str]]) -> list[str]:
     """A markdown table."""
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
@@ -214,10 +221,10 @@ def hypotheses_section(s: Mapping[str, Any]) -> list[str]:
         row += [
             f"{h['n']} ({h['n_nonzero']})",
             f"{fmt(h['success_rate_baseline'], '.0%')} / {fmt(h['success_rate_condition'], '.0%')}",
-            f"{fmt(h['median_diff'])} {_ci(h['median_diff_ci95'])}",
+            _effect(h["median_diff"], h["median_diff_ci95"]),
             fmt_p(h["p_value"]) + (f" ({h['note']})" if h["note"] else "") + small,
             fmt_p(h["p_holm"]),
-            "rejected" if h["rejected"] else "not rejected",
+            "-" if h["p_value"] is None else ("rejected" if h["rejected"] else "not rejected"),
             fmt_p(h["paper_p"]),
             "rejected" if h["paper_rejected"] else "not rejected",
             fmt(h["agrees"]) if h["agrees"] is not None or h["p_value"] is None else "n/a (n<6)",
@@ -282,7 +289,7 @@ def replication_section(s: Mapping[str, Any]) -> list[str]:
                                                f" (of {r['replicates_can_reject']})"),
             fmt_p(r["median_p"]),
             f"{r['pairs_min']}-{r['pairs_max']}",
-            f"{fmt(r['median_effect'])} {_ci(r['median_effect_ci95'])}",
+            _effect(r["median_effect"], r["median_effect_ci95"]),
         ]
         body.append(row)
     header = ["hypothesis", "controller", "comparison", "metric"]
@@ -375,7 +382,7 @@ def controller_section(comparisons: Sequence[Mapping[str, Any]], replicates: int
             f"{c['n']} ({c['n_nonzero']})",
             fmt(c["median_a"], ".3g"),
             fmt(c["median_b"], ".3g"),
-            f"{fmt(c['median_diff'], '.3g')} {_ci(c.get('median_diff_ci95'), '.3g')}",
+            _effect(c["median_diff"], c.get("median_diff_ci95"), ".3g"),
             fmt_p(c["p_value"]) + (f" ({c['note']})" if c["note"] else ""),
             fmt_p(c.get("p_holm")),
             "yes" if c["rejected"] else "no",
