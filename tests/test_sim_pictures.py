@@ -71,7 +71,7 @@ def test_replay_writes_a_gif_with_one_frame_per_step(records, tmp_path):
 
     rec = records[0]
     out = tmp_path / "replay.gif"
-    res = animate_record(rec, out, fps=5.0, speed=2.0)
+    res = animate_record(rec, out, fps=5, speed=2.0)
     t = rec.series["t"]
     assert res.frames == len(_frame_ticks(t, 5.0, 2.0)) == int(t[-1] / 0.4) + 2
     assert res.note == "scan from a re-simulation that matches the record"  # shortened scenario: prefix re-run

@@ -163,7 +163,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "record), the robot with its operator / agent / command arrows, and alpha.")
     r.add_argument("record", type=Path, help="episode record JSON")
     r.add_argument("--out", type=_anim_path, required=True, help="animation file: .gif or .mp4")
-    r.add_argument("--fps", type=float, default=10.0, help="frames per second of the animation")
+    r.add_argument("--fps", type=int, default=10, help="frames per second of the animation")
     r.add_argument("--speed", type=float, default=2.0, help="simulated seconds per second of animation")
     r.add_argument("--no-scan", action="store_true", help="do not re-simulate for the scan")
     r.set_defaults(func=_cmd_replay)

@@ -83,8 +83,7 @@ class LatencyChannel:
         rng: np.random.Generator | None = None,
     ) -> None:
         for name, value in (("delay_s", delay_s), ("jitter_s", jitter_s)):
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
-                raise ConfigurationError(name, value, "must be a finite latency >= 0 [s]")
+            number(name, value, minimum=0.0, unit="s")
         if delay_range_s is not None:
             ok = len(delay_range_s) == 2 and all(
                 isinstance(x, (int, float)) and math.isfinite(x) for x in delay_range_s
@@ -196,9 +195,7 @@ class OdometryDrift:
     """
 
     def __init__(self, drift_rad_per_s: float, start: Pose2D) -> None:
-        if not (isinstance(drift_rad_per_s, (int, float)) and math.isfinite(drift_rad_per_s)):
-            raise ConfigurationError("drift_rad_per_s", drift_rad_per_s, "must be a finite number [rad/s]")
-        self.drift_rad_per_s = float(drift_rad_per_s)
+        self.drift_rad_per_s = number("drift_rad_per_s", drift_rad_per_s, unit="rad/s")
         self.start = start
 
     def angle(self, t: float) -> float:
@@ -237,9 +234,7 @@ class GyroBiasDrift:
     """
 
     def __init__(self, bias_rad_per_s: float, start: Pose2D) -> None:
-        if not (isinstance(bias_rad_per_s, (int, float)) and math.isfinite(bias_rad_per_s)):
-            raise ConfigurationError("drift_rad_per_s", bias_rad_per_s, "must be a finite number [rad/s]")
-        self.drift_rad_per_s = float(bias_rad_per_s)
+        self.drift_rad_per_s = number("drift_rad_per_s", bias_rad_per_s, unit="rad/s")
         self.start = start
         self.reset()
 
@@ -292,9 +287,7 @@ class YawRateBias:
     """
 
     def __init__(self, yaw_bias_rad_per_s: float) -> None:
-        if not (isinstance(yaw_bias_rad_per_s, (int, float)) and math.isfinite(yaw_bias_rad_per_s)):
-            raise ConfigurationError("yaw_bias_rad_per_s", yaw_bias_rad_per_s, "must be a finite number [rad/s]")
-        self.yaw_bias_rad_per_s = float(yaw_bias_rad_per_s)
+        self.yaw_bias_rad_per_s = number("yaw_bias_rad_per_s", yaw_bias_rad_per_s, unit="rad/s")
 
     def apply(self, command: Twist) -> Twist:
         """The biased operator command."""
@@ -349,4 +342,4 @@ class Disturbance:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Disturbance:
         """Inverse of ``dataclasses.asdict`` (lists become tuples)."""
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})  # type: ignore[arg-type]

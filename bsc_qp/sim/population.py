@@ -44,6 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..exceptions import ConfigurationError
+from .checks import number
 from .operators import OperatorParams
 
 __all__ = ["SessionEffects", "sample_session_effects", "session_operator"]
@@ -65,9 +66,7 @@ class SessionEffects:
 
     def __post_init__(self) -> None:
         for name, hi in (("learning_exponent", 1.0), ("fatigue", 1.0), ("within_sd", 0.5)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 <= v <= hi):
-                raise ConfigurationError(name, v, f"must be a number in [0, {hi}]")
+            number(name, getattr(self, name), minimum=0.0, maximum=hi)
 
 
 def sample_session_effects(n: int, seed: int) -> list[SessionEffects]:

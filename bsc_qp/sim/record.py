@@ -88,7 +88,7 @@ class EpisodeRecord:
         """Rebuild a record from :meth:`to_dict` output."""
         op = d.get("operator")
         if op is not None:
-            op = OperatorParams(**{k: tuple(v) if isinstance(v, list) else v for k, v in op.items()})
+            op = OperatorParams(**{k: tuple(v) if isinstance(v, list) else v for k, v in op.items()})  # type: ignore[arg-type]
         metrics = {k: (_NAN if v is None else v) for k, v in d["metrics"].items()}
         return cls(
             scenario=d["scenario"],

@@ -91,7 +91,7 @@ def _arrow(x: float, y: float, theta: float, v: float, w: float) -> tuple[float,
     return x, y, v * math.cos(a), v * math.sin(a)
 
 
-def animate_record(record: Any, path: str | Path, *, fps: float = 10.0, speed: float = 2.0, scan: bool = True,
+def animate_record(record: Any, path: str | Path, *, fps: int = 10, speed: float = 2.0, scan: bool = True,
                    progress: bool = False, dpi: int = 80) -> ReplayResult:
     """Write an animation of ``record`` to ``path`` (``.gif`` or ``.mp4``); see the module docstring.
 

@@ -30,6 +30,7 @@ import pymunk
 
 from ..exceptions import ConfigurationError
 from ..types import Pose2D
+from .checks import check_fields, integer
 from .disturbances import GyroBiasDrift, OdometryDrift
 from .world import World
 
@@ -72,12 +73,8 @@ class LaserScanner:
         c = self.config
         if c.backend not in ("numpy", "pymunk"):
             raise ConfigurationError("backend", c.backend, "choose 'numpy' or 'pymunk'")
-        if not (isinstance(c.beam_count, int) and c.beam_count >= 1):
-            raise ConfigurationError("beam_count", c.beam_count, "must be an integer >= 1")
-        for name, low_ok in (("fov_rad", False), ("max_range_m", False), ("range_noise_m", True)):
-            v = getattr(c, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and (v >= 0.0 if low_ok else v > 0.0)):
-                raise ConfigurationError(name, v, "must be a finite number " + (">= 0" if low_ok else "> 0"))
+        integer("beam_count", c.beam_count, 1)
+        check_fields(c, positive=("fov_rad", "max_range_m"), nonnegative=("range_noise_m",))
         full = c.fov_rad >= 2.0 * math.pi - 1e-9
         if full:
             self.angles_rad = -math.pi + (np.arange(c.beam_count) + 0.5) * (2.0 * math.pi / c.beam_count)

@@ -151,12 +151,13 @@ def draw_geometry_safe(ax: Any, geometry: Any) -> None:
     """
     if not geometry:
         return
+    drawer: Any
     try:
-        from bsc_qp.sim.plotting import draw_geometry
+        from bsc_qp.sim.plotting import draw_geometry as drawer
     except ImportError:
-        draw_geometry = _draw_geometry_basic
+        drawer = _draw_geometry_basic
     try:
-        draw_geometry(ax, geometry)
+        drawer(ax, geometry)
     except Exception:  # noqa: BLE001
         return
 
