@@ -155,49 +155,67 @@ class Episode:
         odom = self.odometry.read(true_pose, t)
         nav = odom if self.compensation is None else self.compensation.pose(odom, scan, t)
         self.visual.push(t, (true_pose, scan))
-        seen_pose, seen_scan = self.visual.view(t)
         t2 = clock()
-        op_sent = self.bias.apply(self.human.command(t, seen_pose, seen_scan))
-        self.latency.send(t, op_sent)
-        got = self.latency.receive(t)
+        op_sent, op_cmd, op_age = self._operator(t)
         t3 = clock()
         true_twist = world.robot_twist()
         ag = self.agent.plan(nav, self.goal, scan, true_twist, self.route) if self.agent is not None else None
         t4 = clock()
-        op_cmd, op_age = (None, 0.0) if got is None else (got[0], max(0.0, t - got[1]))
-        res = self.ctrl.step(
-            pose=nav,
-            operator=None if self._no_operator else op_cmd,
-            autonomy=ag,
-            goal=self.goal,
-            obstacles=scan,
-            dt=dt,
-            operator_age_s=op_age,
-        )
+        res = self.ctrl.step(pose=nav, operator=None if self._no_operator else op_cmd, autonomy=ag, goal=self.goal,
+                             obstacles=scan, dt=dt, operator_age_s=op_age)
         t5 = clock()
         if self.observers:
-            frame = TickFrame(
+            self._observe(TickFrame(
                 k=k, t=t, dt=dt, true_pose=true_pose, true_twist=true_twist, odom_pose=odom,
                 scan_angles_rad=self.laser.angles_rad, scan_ranges_m=ranges,
                 scan_max_range_m=self.laser.config.max_range_m, scan_points=scan, operator_sent=op_sent,
                 operator_received=op_cmd, operator_age_s=op_age, agent=ag, result=res,
                 people_xy=world.people_positions(), people_velocity=world.people_velocities(),
                 people_radius_m=world.people_radius_m,
-            )
-            for observe in self.observers:
-                observe(frame)
+            ))
         world.set_command(res.command)
         clear_tick = world.advance(dt, self.substeps)
         t6 = clock()
-        self.min_clearance_m = min(self.min_clearance_m, clear_tick)
-        p = world.robot_body.position
-        xy = (float(p.x), float(p.y))
-        done = self._reached(xy)
-        self._prev_xy = xy
-        self.end_t = (k + 1) * dt
+        done = self._finish(clear_tick)
         tick = Tick(k, t, true_pose, odom, op_sent, op_cmd, ag, res, clear_tick, done)
         self.recorder.record(tick, lambda: [(pb.position.x, pb.position.y) for pb in world.people_bodies])
         t7 = clock()
+        self._account(t0, t1, t2, t3, t4, t5, t6, t7)
+        return tick
+
+    def _operator(self, t: float) -> tuple[Any, Any, float]:
+        """The operator's command on its delayed view, through the latency channel.
+
+        Returns:
+            (command it sent, latest delivered command or None, that command's age since arrival [s]).
+        """
+        seen_pose, seen_scan = self.visual.view(t)
+        op_sent = self.bias.apply(self.human.command(t, seen_pose, seen_scan))
+        self.latency.send(t, op_sent)
+        got = self.latency.receive(t)
+        if got is None:
+            return op_sent, None, 0.0
+        return op_sent, got[0], max(0.0, t - got[1])
+
+    def _observe(self, frame: TickFrame) -> None:
+        for observe in self.observers:
+            observe(frame)
+
+    def _finish(self, clear_tick: float) -> bool:
+        """After the physics: clearance, the finish rule on the true position, the clock; True when finished."""
+        self.min_clearance_m = min(self.min_clearance_m, clear_tick)
+        p = self.world.robot_body.position
+        xy = (float(p.x), float(p.y))
+        done = self._reached(xy)
+        self._prev_xy = xy
+        self.end_t = (self.k + 1) * self.dt
+        self.k += 1
+        self.success = done
+        return done
+
+    def _account(self, *stamps: float) -> None:
+        """Add one tick's wall time per stage to :attr:`profile` (clock stamps between the stages)."""
+        t0, t1, t2, t3, t4, t5, t6, t7 = stamps
         prof = self.profile
         prof["scanner"] += t1 - t0
         prof["operator"] += t3 - t2
@@ -205,9 +223,6 @@ class Episode:
         prof["controller"] += t5 - t4
         prof["physics"] += t6 - t5
         prof["other"] += (t2 - t1) + (t7 - t6)
-        self.k = k + 1
-        self.success = done
-        return tick
 
     def _reached(self, xy: tuple[float, float]) -> bool:
         """The scenario's finish rule on the true position after this tick's physics."""
