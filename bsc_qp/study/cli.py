@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Callable, Sequence
 
 __all__ = ["register", "main"]
@@ -36,6 +37,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
         print(f"error: --replicates must be >= 1, got {args.replicates}", file=sys.stderr)
         return 2
     out = args.out or f"results/study_{args.study}"
+    t0 = time.perf_counter()
     try:
         counts = run_study(
             args.study,
@@ -58,7 +60,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
         return int(exc.code)
     print(
         f"{args.study}: {counts['done']} runs done ({counts['errors']} raised), {counts['skipped']} already in "
-        f"{out}/runs.csv; report: {out}/report.md"
+        f"{out}/runs.csv; report: {out}/report.md; wall time {time.perf_counter() - t0:.0f} s"
     )
     return 0
 
