@@ -4,8 +4,8 @@ Each frame shows the world (:func:`~bsc_qp.sim.plotting.draw_geometry`), the
 people where they were at that moment, the scan, the robot's footprint and
 heading with three arrows - operator (the command the controller received),
 agent, and the command sent - and below the map alpha against time with a
-cursor. An arrow points where its command would take the robot in 1 s (length
-``v`` x 1 s, bent by ``w`` x 0.5 s).
+cursor. An arrow points where its command would take the robot in
+:data:`ARROW_HORIZON_S` (length ``v`` x 2 s, bent by ``w`` x 1 s).
 
 A record holds no scans, so the episode is **re-simulated** from the record
 (scenario, controller, seed, disturbance, operator, control rate from the
@@ -29,7 +29,10 @@ import numpy as np
 
 from .plotting import COMMAND_COLOURS, _limits, _plt, _title, draw_geometry
 
-__all__ = ["animate_record", "ReplayResult", "rescan"]
+__all__ = ["animate_record", "ReplayResult", "rescan", "ARROW_HORIZON_S"]
+
+#: How far ahead a command's arrow reaches [s].
+ARROW_HORIZON_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -84,11 +87,11 @@ def rescan(record: Any, ticks: np.ndarray) -> tuple[dict[int, np.ndarray] | None
 
 
 def _arrow(x: float, y: float, theta: float, v: float, w: float) -> tuple[float, float, float, float]:
-    """Start and displacement of a command's arrow: length ``v`` x 1 s, direction bent by ``w`` x 0.5 s."""
+    """Start and displacement of a command's arrow: ``v`` x horizon long, bent by ``w`` x half the horizon."""
     if not (math.isfinite(v) and math.isfinite(w)):
         return x, y, 0.0, 0.0
-    a = theta + 0.5 * w
-    return x, y, v * math.cos(a), v * math.sin(a)
+    a = theta + 0.5 * ARROW_HORIZON_S * w
+    return x, y, ARROW_HORIZON_S * v * math.cos(a), ARROW_HORIZON_S * v * math.sin(a)
 
 
 def animate_record(record: Any, path: str | Path, *, fps: int = 10, speed: float = 2.0, scan: bool = True,
@@ -148,7 +151,8 @@ def animate_record(record: Any, path: str | Path, *, fps: int = 10, speed: float
     arrows = {}
     for key, name in (("op", "operator"), ("ag", "agent"), ("cmd", "command")):
         arrows[key] = ax.quiver([xy[0, 0]], [xy[0, 1]], [0.0], [0.0], angles="xy", scale_units="xy", scale=1.0,
-                                color=COMMAND_COLOURS[name], width=0.009, zorder=10, label=f"{name} (1 s ahead)")
+                                color=COMMAND_COLOURS[name], width=0.009, zorder=10,
+                                label=f"{name} ({ARROW_HORIZON_S:g} s ahead)")
     clock = ax.text(0.01, 0.99, "", transform=ax.transAxes, va="top", fontsize=8, zorder=11,
                     bbox={"fc": "white", "ec": "0.7", "alpha": 0.85})
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=3, fontsize=6.5, frameon=False)
