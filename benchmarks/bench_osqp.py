@@ -3,9 +3,10 @@
 Both controllers get the same ticks (random poses, commands, 0-40 obstacle points
 with some inside the safety margin, dt 10-200 ms, a TurtleBot 2 and a Jackal);
 after every tick the OSQP controller is reset to DAQP's command, so each tick is
-compared from the same state. Writes ``benchmarks/results/bench_osqp.json``.
+compared from the same state. Writes ``out/benchmarks/bench_osqp.json`` (``--out`` to change;
+the committed numbers are ``benchmarks/results/bench_osqp.json``).
 
-    python benchmarks/bench_osqp.py [--ticks 20000]
+    python benchmarks/bench_osqp.py [--ticks 20000] [--out FILE]
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import numpy as np
 
 from bsc_qp import BlendedQPController, DifferentialDrive, Pose2D
 
-RESULTS = Path(__file__).parent / "results"
+OUT = Path(__file__).resolve().parents[1] / "out" / "benchmarks"  # default (git-ignored)
 
 
 def random_tick(rng: np.random.Generator, robot: DifferentialDrive) -> tuple:
@@ -42,6 +43,7 @@ def random_tick(rng: np.random.Generator, robot: DifferentialDrive) -> tuple:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ticks", type=int, default=20000)
+    ap.add_argument("--out", type=Path, default=OUT / "bench_osqp.json", help="result file")
     args = ap.parse_args()
     rng = np.random.default_rng(2024)
     stats: collections.Counter[str] = collections.Counter()
@@ -70,8 +72,8 @@ def main() -> None:
     out = {"meta": {"python": platform.python_version(), "ticks": args.ticks},
            "results": {**stats, "max_command_difference": worst}}
     print(json.dumps(out["results"], indent=1))
-    RESULTS.mkdir(exist_ok=True)
-    (RESULTS / "bench_osqp.json").write_text(json.dumps(out, indent=2) + "\n")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(out, indent=2) + "\n")
 
 
 if __name__ == "__main__":
