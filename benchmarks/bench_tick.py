@@ -43,30 +43,11 @@ OUT = Path(__file__).resolve().parents[1] / "out" / "benchmarks"
 Tick = dict
 
 
-def point_velocities(frame) -> np.ndarray:
-    """Velocity (robot-frame axes) [m/s] of each scan point: the person it lies on, else zero."""
-    pts = frame.scan_points
-    vel = np.zeros_like(pts)
-    if not len(frame.people_xy) or not len(pts):
-        return vel
-    pose = frame.true_pose
-    world_pts = pose.to_world(pts)
-    px, py = frame.people_xy[None, :, 0], frame.people_xy[None, :, 1]
-    d = np.hypot(world_pts[:, None, 0] - px, world_pts[:, None, 1] - py)
-    near = d - frame.people_radius_m[None, :]
-    who = np.argmin(near, axis=1)
-    on_person = near[np.arange(len(pts)), who] < 0.05  # range noise is 0.01 m
-    c, s = math.cos(pose.theta), math.sin(pose.theta)
-    v = frame.people_velocity[who[on_person]]
-    vel[on_person] = np.column_stack((c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1]))
-    return vel
-
-
 def scan_inputs(seed: int = 11) -> tuple[list[Tick], float]:
     """The ticks of one lab episode with a 180-beam scan; also the mean number of points."""
     from bsc_qp.sim import run_episode
     from bsc_qp.sim.scenarios import load_scenario
-    from bsc_qp.sim.sensors import ScannerConfig
+    from bsc_qp.sim.sensors import ScannerConfig, point_velocities
 
     goal = tuple(load_scenario("lab").goal)
     frames: list = []
@@ -75,7 +56,8 @@ def scan_inputs(seed: int = 11) -> tuple[list[Tick], float]:
     for f in frames:
         ticks.append(dict(pose=f.odom_pose, operator=f.operator_received, autonomy=f.agent, goal=goal,
                           obstacles=f.scan_points, dt=f.dt, operator_age_s=f.operator_age_s,
-                          obstacle_velocities=point_velocities(f)))
+                          obstacle_velocities=point_velocities(f.true_pose, f.scan_points, f.people_xy,
+                                                               f.people_velocity, f.people_radius_m)))
     return ticks, float(np.mean([t["obstacles"].shape[0] for t in ticks]))
 
 

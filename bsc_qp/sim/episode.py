@@ -151,6 +151,7 @@ class Episode:
         true_pose = world.robot_pose()
         ranges = self.laser.ranges(true_pose, self._rng_scan)
         scan = self.laser.points_from_ranges(ranges)
+        scan_velocity = self.laser.point_velocities(true_pose, scan)  # people move: what a tracker would give
         t1 = clock()
         odom = self.odometry.read(true_pose, t)
         nav = odom if self.compensation is None else self.compensation.pose(odom, scan, t)
@@ -162,7 +163,7 @@ class Episode:
         ag = self.agent.plan(nav, self.goal, scan, true_twist, self.route) if self.agent is not None else None
         t4 = clock()
         res = self.ctrl.step(pose=nav, operator=None if self._no_operator else op_cmd, autonomy=ag, goal=self.goal,
-                             obstacles=scan, dt=dt, operator_age_s=op_age)
+                             obstacles=scan, dt=dt, operator_age_s=op_age, obstacle_velocities=scan_velocity)
         t5 = clock()
         if self.observers:
             self._observe(TickFrame(

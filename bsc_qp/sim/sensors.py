@@ -34,7 +34,7 @@ from .checks import check_fields, integer
 from .disturbances import GyroBiasDrift, OdometryDrift
 from .world import World
 
-__all__ = ["ScannerConfig", "LaserScanner", "Odometry"]
+__all__ = ["ScannerConfig", "LaserScanner", "Odometry", "point_velocities"]
 
 
 @dataclass(frozen=True)
@@ -119,6 +119,14 @@ class LaserScanner:
         hit = np.isfinite(ranges_m)
         return self._dir_robot[hit] * ranges_m[hit, None]
 
+    def point_velocities(self, pose: Pose2D, points: np.ndarray) -> np.ndarray:
+        """Velocity over ground of each scan point [m/s] in robot-frame axes (see :func:`point_velocities`)."""
+        w = self.world
+        if not w.people:
+            return np.zeros_like(points)
+        return point_velocities(pose, points, w.people_positions(), w.people_velocities(), w.people_radius_m,
+                                max(0.02, 5.0 * self.config.range_noise_m))
+
     # ------------------------------------------------------------------ backends
     def _ranges_numpy(self, pose: Pose2D) -> np.ndarray:
         dirs = Pose2D(0.0, 0.0, pose.theta).to_world(self._dir_robot)  # (B, 2) beam directions, map frame
@@ -158,6 +166,30 @@ class LaserScanner:
             if info is not None:
                 out[i] = info.alpha * rmax
         return out
+
+
+def point_velocities(
+    pose: Pose2D, points: np.ndarray, people_xy: np.ndarray, people_velocity: np.ndarray,
+    people_radius_m: np.ndarray, tolerance_m: float = 0.05,
+) -> np.ndarray:
+    """Velocity over ground of each point [m/s] in robot-frame axes, as a people tracker gives it.
+
+    A point (robot frame, seen from ``pose``) within ``tolerance_m`` of a person's outline moves
+    with that person (map-frame ``people_velocity``, rotated into the robot's axes); every other
+    point is static (zero).
+    """
+    vel = np.zeros_like(points)
+    if not len(people_xy) or not len(points):
+        return vel
+    world_pts = pose.to_world(points)
+    gap = np.hypot(world_pts[:, None, 0] - people_xy[None, :, 0], world_pts[:, None, 1] - people_xy[None, :, 1])
+    gap -= people_radius_m[None, :]
+    who = np.argmin(gap, axis=1)
+    on = gap[np.arange(len(points)), who] < tolerance_m
+    v = people_velocity[who[on]]
+    c, s = math.cos(pose.theta), math.sin(pose.theta)
+    vel[on] = np.column_stack((c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1]))
+    return vel
 
 
 class Odometry:
