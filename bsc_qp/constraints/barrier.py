@@ -155,7 +155,7 @@ class ObstacleBarrier(Constraint):
             gamma = min(1.0, self.decay_rate(robot) * dt)
             np.multiply(dist - (robot.radius + self.safety_distance_m), gamma / dt, out=h[:k])
             if vel is not None:  # moving points: + n_i . v_i (negative for a point that approaches)
-                h[:k] += normals[:, 0] * vel[:, 0] + normals[:, 1] * vel[:, 1]
+                h[:k] += (normals * vel).sum(axis=1)
         G[m, 3] = -1.0
         h[m] = 0.0
         return FillReport(k, inp.obstacles_in_robot.shape[0] - k, _CENTRE_NOTE if centre else None)
