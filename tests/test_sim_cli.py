@@ -164,6 +164,8 @@ def _no_episode(monkeypatch):
 
 
 def test_output_paths_are_checked_before_any_work(tmp_path, capsys, monkeypatch):
+    import os
+
     _no_episode(monkeypatch)
     assert main(["run", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
@@ -173,6 +175,9 @@ def test_output_paths_are_checked_before_any_work(tmp_path, capsys, monkeypatch)
     err = capsys.readouterr().err
     assert str(missing) in err and ".tmp" not in err and "does not exist" in err
     assert main(["run", "--plot", str(tmp_path)]) == 2
+    if os.path.isdir("/proc"):  # a folder that exists but takes no new files: found before the episode, too
+        assert main(["run", "--out", "/proc/run.json"]) == 2
+        assert "/proc/run.json: cannot write in folder /proc" in capsys.readouterr().err
     assert main(["plot", str(tmp_path / "r.json"), "--out", str(missing.with_suffix(".png"))]) == 2
     assert main(["replay", str(tmp_path / "r.json"), "--out", str(tmp_path / "no" / "a.gif")]) == 2
     assert "does not exist" in capsys.readouterr().err

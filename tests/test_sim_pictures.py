@@ -96,6 +96,9 @@ def test_replay_and_plot_commands(records, tmp_path, capsys):
     (tmp_path / "junk.json").write_text("[1, 2]")
     assert main(["plot", str(tmp_path / "junk.json")]) == 2
     assert "not an episode record" in capsys.readouterr().err
+    (tmp_path / "text.json").write_text("hello")
+    assert main(["replay", str(tmp_path / "text.json"), "--out", str(tmp_path / "t.gif")]) == 2
+    assert f"{tmp_path / 'text.json'}: not an episode record (not valid JSON" in capsys.readouterr().err
 
 
 def test_replay_refuses_mp4_without_ffmpeg(records, tmp_path, monkeypatch):

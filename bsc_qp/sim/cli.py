@@ -15,6 +15,7 @@ as ``ValueError`` (or a :class:`~bsc_qp.exceptions.BscQPError`); :func:`bsc_qp.c
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 from typing import Any
@@ -272,6 +273,8 @@ def _load_record(path: Path) -> Any:
 
     try:
         return EpisodeRecord.from_json(path)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: not an episode record (not valid JSON: {exc})") from None
     except (KeyError, TypeError, AttributeError) as exc:
         raise ValueError(f"{path}: not an episode record (bsc-qp run --out writes one): {exc!r}") from None
 

@@ -65,8 +65,15 @@ def check_output_path(path: str | os.PathLike[str]) -> str | None:
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.is_dir():
         return f"{p}: folder {parent} does not exist"
-    if not os.access(parent, os.W_OK | os.X_OK):
-        return f"{p}: folder {parent} is not writable"
     if p.exists() and not os.access(p, os.W_OK):
         return f"{p}: file is not writable"
+    probe = parent / f".{p.name}.{secrets.token_hex(4)}.probe"
+    try:  # the writer's own first step: a new file in that folder (catches read-only and pseudo file systems)
+        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+    except OSError as exc:
+        return f"{p}: cannot write in folder {parent} ({exc.strerror})"
+    try:
+        os.unlink(probe)
+    except OSError:
+        pass
     return None
