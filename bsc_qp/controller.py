@@ -147,7 +147,9 @@ class SharedController:
         return self.robot.u_to_twist(self._u_prev)
 
     def reset(self, command: Twist | None = None) -> None:
-        """Forget the previous command (the acceleration limits start from ``command``, default zero).
+        """Forget the previous command (the acceleration limits start from ``command``, default zero)
+        and the history of a stateful alpha law (one with a ``reset()``, e.g.
+        :class:`~bsc_qp.authority.AdaptiveAlpha`).
 
         Raises:
             InvalidInput: ``command`` is not a Twist of finite reals of sane size.
@@ -157,6 +159,9 @@ class SharedController:
             self._u_prev = np.zeros(self.robot.n_u)
         else:
             self._u_prev = self.robot.clamp_to_velocity_limits(self.robot.twist_to_u(tw))
+        reset_law = getattr(self.alpha_law, "reset", None)
+        if callable(reset_law):
+            reset_law()
 
     # ----------------------------------------------------------------- step
     def step(
@@ -170,6 +175,7 @@ class SharedController:
         operator_age_s: float | None = 0.0,
         autonomy_age_s: float | None = 0.0,
         obstacle_velocities: np.ndarray | None = None,
+        operator_latency_s: float | None = None,
     ) -> ControlResult:
         """Run one control tick.
 
@@ -184,6 +190,9 @@ class SharedController:
             autonomy_age_s: Time since the latest agent command arrived [s]; None: never received.
             obstacle_velocities: Velocity of each obstacle point over ground [m/s], shape (N, 2),
                 in robot-frame axes (e.g. from a people tracker); None: every point is static.
+            operator_latency_s: Latency of the operator's command: time since it was *sent* [s], e.g.
+                from its header stamp (distinct from ``operator_age_s``, the time since it arrived);
+                given to the alpha law (``AlphaContext.operator_latency_s``); None: unknown (0).
 
         Returns:
             A :class:`ControlResult`; its command is always finite and within limits.
@@ -196,7 +205,7 @@ class SharedController:
         try:
             inp = check_inputs(
                 pose, operator, autonomy, goal, obstacles, dt, operator_age_s, autonomy_age_s, obstacle_velocities,
-                holonomic=self._holonomic,
+                operator_latency_s, holonomic=self._holonomic,
             )
         except InvalidInput as bad:
             if self.strict:
@@ -239,7 +248,8 @@ class SharedController:
 
     def _alpha(self, inp: TickInputs, op: Twist, ag: Twist) -> float:
         """The alpha law's value, clipped to [0, 1]; a failing law raises _Brake (InvalidInput if strict)."""
-        ctx = AlphaContext(inp.distance_to_goal_m, op, ag, inp.clearance_m(self.robot.radius), inp.dt)
+        ctx = AlphaContext(inp.distance_to_goal_m, op, ag, inp.clearance_m(self.robot.radius), inp.dt,
+                           inp.operator_latency_s)
         try:
             a = float(self.alpha_law(ctx))
         except Exception as exc:  # a user law must not stop the robot loop

@@ -81,6 +81,8 @@ class TickInputs:
         dt: Control period [s].
         operator_age_s: Time since the latest operator command arrived [s] (inf: never).
         autonomy_age_s: Time since the latest agent command arrived [s] (inf: never).
+        operator_latency_s: Latency of the operator's command, the time since it was *sent* [s]
+            (0 when unknown).
     """
 
     pose: Pose2D
@@ -95,6 +97,7 @@ class TickInputs:
     dt: float
     operator_age_s: float
     autonomy_age_s: float
+    operator_latency_s: float = 0.0
 
     @property
     def distance_to_goal_m(self) -> float:
@@ -229,6 +232,7 @@ def check_inputs(
     operator_age_s: Any = 0.0,
     autonomy_age_s: Any = 0.0,
     obstacle_velocities: Any = None,
+    operator_latency_s: Any = None,
     *,
     holonomic: bool = False,
 ) -> TickInputs:
@@ -281,11 +285,15 @@ def check_inputs(
         oa = _age("operator_age_s", operator_age_s)
         field, value = "autonomy_age_s", autonomy_age_s
         aa = _age("autonomy_age_s", autonomy_age_s)
+        field, value = "operator_latency_s", operator_latency_s
+        lat = 0.0 if operator_latency_s is None else _age("operator_latency_s", operator_latency_s)
+        if lat == math.inf:
+            raise InvalidInput(field, value, "must be a finite number of seconds >= 0 (None: unknown)")
     except InvalidInput:
         raise
     except Exception as exc:  # e.g. an object whose __float__ or __len__ raises: still bad input, named
         raise InvalidInput(field, value, f"could not be read ({type(exc).__name__}: {exc})") from None
-    return TickInputs(p, op, ag, g, obs, dist, dmin, dmax, vel, dtf, oa, aa)
+    return TickInputs(p, op, ag, g, obs, dist, dmin, dmax, vel, dtf, oa, aa, lat)
 
 
 def fallback_dt(dt: Any) -> float:

@@ -154,3 +154,50 @@ def test_run_episode_with_the_adaptive_law_records_its_name() -> None:
 
     rec = run_episode("doorway", "qp:adaptive", disturbance=Disturbance(drift_rad_per_s=0.3), seed=2)
     assert rec.controller == "qp:adaptive" and rec.metrics["robot_at_fault_collisions"] == 0
+
+
+def test_step_gives_the_stamped_latency_to_the_alpha_law_and_checks_it() -> None:
+    from bsc_qp import InvalidInput
+
+    seen: list[float] = []
+
+    def law(c: AlphaContext) -> float:
+        seen.append(c.operator_latency_s)
+        return 0.5
+
+    robot = DifferentialDrive.turtlebot2()
+    ctrl = BlendedQPController(robot, alpha=law)
+    kw = {"pose": Pose2D(0, 0, 0), "operator": Twist(0.2, 0.0), "autonomy": Twist(0.2, 0.1), "goal": None,
+          "obstacles": None, "dt": DT}
+    ctrl.step(**kw, operator_latency_s=1.25)
+    ctrl.step(**kw)  # unknown latency: 0
+    assert seen == [1.25, 0.0]
+    bad = ctrl.step(**kw, operator_latency_s=-0.1)
+    assert bad.fallback and "operator_latency_s" in (bad.reason or "")
+    assert ctrl.step(**kw, operator_latency_s=float("nan")).fallback
+    strict = BlendedQPController(robot, alpha=law, strict=True)
+    with pytest.raises(InvalidInput) as err:
+        strict.step(**kw, operator_latency_s="1.0")
+    assert err.value.field == "operator_latency_s"
+
+
+def test_controller_reset_resets_a_stateful_law() -> None:
+    law = AdaptiveAlpha()
+    ctrl = BlendedQPController(DifferentialDrive.turtlebot2(), alpha=law)
+    for _ in range(100):
+        ctrl.step(pose=Pose2D(0, 0, 0), operator=Twist(0.3, 0.6), autonomy=Twist(0.3, -0.3), goal=(2.0, 0.0),
+                  obstacles=None, dt=DT)
+    assert law.trust < 1.0
+    ctrl.reset()
+    assert law.trust == 1.0 and law.disagreement == 0.0
+
+
+def test_latency_channel_reports_when_the_delivered_message_was_sent() -> None:
+    from bsc_qp.sim.disturbances import LatencyChannel
+
+    ch = LatencyChannel(delay_s=0.5)
+    assert math.isnan(ch.latest_sent_s)
+    for k in range(20):
+        ch.send(0.05 * k, k)
+        ch.receive(0.05 * k)
+    assert ch.latest_sent_s == pytest.approx(0.05 * 19 - 0.5)

@@ -95,15 +95,17 @@ class LatencyChannel:
         self.delay_range_s = delay_range_s
         self.jitter_s = float(jitter_s)
         self.rng = rng if rng is not None else np.random.default_rng(0)
-        self._queue: deque[tuple[float, Any]] = deque()
+        self._queue: deque[tuple[float, Any, float]] = deque()
         self._last_delivery_s = -math.inf
         self._latest: tuple[Any, float] | None = None
+        self._latest_sent_s = math.nan
 
     def reset(self) -> None:
         """Drop everything in flight and the last delivered message."""
         self._queue.clear()
         self._last_delivery_s = -math.inf
         self._latest = None
+        self._latest_sent_s = math.nan
 
     def latency_sample(self) -> float:
         """Draw one message's latency [s]."""
@@ -119,16 +121,22 @@ class LatencyChannel:
         """Send ``message`` at time ``t`` [s]; returns its delivery time [s]."""
         deliver = max(t + self.latency_sample(), self._last_delivery_s)
         self._last_delivery_s = deliver
-        self._queue.append((deliver, message))
+        self._queue.append((deliver, message, t))
         return deliver
 
     def receive(self, t: float) -> tuple[Any, float] | None:
         """Latest message delivered by time ``t`` [s] and its arrival time, or None before the first."""
         q = self._queue
         while q and q[0][0] <= t + _EPS_S:
-            deliver, msg = q.popleft()
+            deliver, msg, sent = q.popleft()
             self._latest = (msg, deliver)
+            self._latest_sent_s = sent
         return self._latest
+
+    @property
+    def latest_sent_s(self) -> float:
+        """When the latest delivered message was sent [s] (NaN before the first): its latency is now minus this."""
+        return self._latest_sent_s
 
     @property
     def in_flight(self) -> int:

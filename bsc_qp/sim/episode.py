@@ -81,7 +81,7 @@ class Episode:
         observers: Sequence[Callable[[TickFrame], None]] = (),
         drift_compensation: bool | DriftCompensation = False,
     ) -> None:
-        base_name, _ = parse_controller(controller)  # ConfigurationError naming the valid ones
+        base_name, alpha_name = parse_controller(controller)  # ConfigurationError naming the valid ones
         number("control_hz", control_hz, minimum=0.0, strict=True, unit="Hz")
         number("physics_hz", physics_hz, minimum=0.0, strict=True, unit="Hz")
         substeps = physics_hz / control_hz
@@ -122,11 +122,12 @@ class Episode:
         line = scen.finish.line
         self._line = None if line is None else (np.asarray(line[0]), np.asarray(line[1]))
         self.observers = tuple(observers)
-        # off by default; on: the agent and the controller navigate on the drift-corrected pose
+        # off by default; on: the agent and the controller navigate on the drift-corrected pose.
+        # The ``adaptive`` alpha law comes with it: the recommended combination (README, "Alpha laws").
         self.compensation: DriftCompensation | None = None
         if isinstance(drift_compensation, DriftCompensation):
             self.compensation = drift_compensation
-        elif drift_compensation:
+        elif drift_compensation or alpha_name == "adaptive":
             self.compensation = DriftCompensation(odometry_model=disturbance.drift_model)
         self.recorder = SeriesRecorder(len(world.people), record_series)
         self.profile = dict.fromkeys(PROFILE_STAGES, 0.0)
@@ -162,8 +163,10 @@ class Episode:
         true_twist = world.robot_twist()
         ag = self.agent.plan(nav, self.goal, scan, true_twist, self.route) if self.agent is not None else None
         t4 = clock()
+        op_latency = None if op_cmd is None else max(0.0, t - self.latency.latest_sent_s)  # stamped: since sent
         res = self.ctrl.step(pose=nav, operator=None if self._no_operator else op_cmd, autonomy=ag, goal=self.goal,
-                             obstacles=scan, dt=dt, operator_age_s=op_age, obstacle_velocities=scan_velocity)
+                             obstacles=scan, dt=dt, operator_age_s=op_age, obstacle_velocities=scan_velocity,
+                             operator_latency_s=op_latency)
         t5 = clock()
         if self.observers:
             self._observe(TickFrame(
