@@ -13,11 +13,14 @@ Typical use in a robot loop::
 """
 
 from .arbitration import AlphaContext, AlphaLaw, ConstantAlpha, EnesBookAlpha, ObstacleDistanceAlpha
+from .authority import AdaptiveAlpha
 from .backends import available_backends
+from .baselines import CollisionMonitorBlend, MonitorConfig, OperatorCBFFilter
 from .blend_qp import BlendedQPController, QPProblem
 from .constraints import Constraint, FillReport, LinearConstraint
 from .context import TickContext
 from .controller import EMPTY_OBSTACLES, ControlResult, SharedController
+from .drift_estimator import DriftEstimatorConfig, HeadingDriftEstimator
 from .exceptions import BscQPError, ConfigurationError, InvalidInput, SolverFailure, TickFailure, UnknownBackend
 from .inputs import SAFE_DT_S, TickInputs, check_inputs
 from .kinematics import DifferentialDrive, Omnidirectional, RobotModel, integrate_arc
@@ -38,6 +41,12 @@ from .types import Pose2D, Twist, wrap_angle
 __version__ = "0.1.0"
 
 __all__ = [
+    "AdaptiveAlpha",
+    "CollisionMonitorBlend",
+    "MonitorConfig",
+    "OperatorCBFFilter",
+    "DriftEstimatorConfig",
+    "HeadingDriftEstimator",
     "AlphaContext",
     "AlphaLaw",
     "ConstantAlpha",

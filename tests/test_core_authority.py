@@ -201,3 +201,11 @@ def test_latency_channel_reports_when_the_delivered_message_was_sent() -> None:
         ch.send(0.05 * k, k)
         ch.receive(0.05 * k)
     assert ch.latest_sent_s == pytest.approx(0.05 * 19 - 0.5)
+
+
+def test_ros_node_parameters_select_the_adaptive_law() -> None:
+    from bsc_qp.authority import AdaptiveAlpha as AA
+    from bsc_qp.ros.params import load_settings
+
+    _, ctrl = load_settings({"alpha": {"law": "adaptive"}})
+    assert isinstance(ctrl.alpha_law, AA) and isinstance(ctrl.alpha_law.base, EnesBookAlpha)

@@ -159,6 +159,8 @@ class SharedControlLoop:
             dt=self.dt,
             operator_age_s=0.0 if op_age is None else op_age,
             autonomy_age_s=0.0 if ag_age is None else ag_age,
+            # stamped latency for the alpha law; a stamp slightly ahead of this clock (skew) counts as 0
+            operator_latency_s=None if (lat := self._in["operator"].latency_s) is None else max(0.0, lat),
         )
         return TickOutput(res.command, status_fields(res, **extra), res)
 

@@ -93,8 +93,8 @@ PARAMETER_DOCS: dict[str, str] = {
     "controller": "`qp`, `linear` or `linear-angular` (published code's yaw-only blend)",
     "robot": "`{preset: jackal or turtlebot2, max_linear, max_angular, max_linear_accel, max_angular_accel, "
              "radius, wheel_radius, track_width, max_wheel_speed}` (SI units)",
-    "alpha": "`{law: enes_book, obstacle_distance or constant, d0, delta0, difference (yaw or twist), literal_eq1, "
-             "c0, alpha_min, value}`",
+    "alpha": "`{law: enes_book, adaptive (Eq. 2 inside AdaptiveAlpha), obstacle_distance or constant, d0, delta0, "
+             "difference (yaw or twist), literal_eq1, c0, alpha_min, value}`",
     "priority": "`strict` (lexicographic) or `weighted`",
     "barrier": "`{enabled, safety_distance_m, decay_rate_per_s (0 = default), max_points, influence_m}`",
     "backend": "QP backend: `daqp`, `osqp`, `casadi`, `qpsolvers:<name>`",
@@ -255,9 +255,9 @@ def _controller_params(chk: _Checker) -> dict[str, Any]:
     for name in _ROBOT_FIELDS:
         if name in robot_ns:
             robot_over[name] = chk.number(f"robot/{name}", positive=True)
-    law = chk.text("alpha/law", ("enes_book", "obstacle_distance", "constant"))
+    law = chk.text("alpha/law", ("enes_book", "adaptive", "obstacle_distance", "constant"))
     alpha: dict[str, Any] = {"law": law}
-    if law == "enes_book":
+    if law in ("enes_book", "adaptive"):
         alpha.update(d0=chk.number("alpha/d0", positive=True), delta0=chk.number("alpha/delta0", positive=True),
                      difference=chk.text("alpha/difference", ("yaw", "twist")),
                      literal_eq1=chk.flag("alpha/literal_eq1"))
@@ -287,9 +287,14 @@ def _controller_params(chk: _Checker) -> dict[str, Any]:
 
 
 def _alpha_law(spec: dict[str, Any]) -> AlphaLaw:
-    if spec["law"] == "enes_book":
-        return EnesBookAlpha(d0=spec["d0"], delta0=spec["delta0"], difference=spec["difference"],
+    if spec["law"] in ("enes_book", "adaptive"):
+        base = EnesBookAlpha(d0=spec["d0"], delta0=spec["delta0"], difference=spec["difference"],
                              literal_eq1=spec["literal_eq1"])
+        if spec["law"] == "adaptive":
+            from ..authority import AdaptiveAlpha
+
+            return AdaptiveAlpha(base)  # Eq. 2 inside trust, latency weighting and cancellation commitment
+        return base
     if spec["law"] == "obstacle_distance":
         return ObstacleDistanceAlpha(d0=spec["d0"], c0=spec["c0"], alpha_min=spec["alpha_min"])
     return ConstantAlpha(spec["value"])
