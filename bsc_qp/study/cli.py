@@ -78,7 +78,8 @@ def _cmd_report(args: argparse.Namespace) -> int:
     from .report import write_report
 
     try:
-        summary = write_report(args.dir, figures=not args.no_figures)
+        summary = write_report(args.dir, figures=not args.no_figures,
+                               progress=lambda msg: print(msg, file=sys.stderr, flush=True))
     except (OSError, ValueError) as exc:  # missing folder / runs.csv, a CSV with another header
         print(f"error: {exc}", file=sys.stderr)
         return 2

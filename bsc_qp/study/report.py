@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -334,12 +334,15 @@ def _missing_paths(rows: Sequence[Mapping[str, Any]], out: Path, study: str, sce
     return (missing, len(rs)) if missing else None
 
 
-def write_report(out_dir: str | os.PathLike[str], figures: bool = True) -> dict[str, Any]:
+def write_report(
+    out_dir: str | os.PathLike[str], figures: bool = True, progress: Callable[[str], None] | None = None
+) -> dict[str, Any]:
     """Rebuild ``summary.json``, ``report.md`` and (optionally) the PNG figures of a study folder.
 
     Args:
         out_dir: Folder holding ``runs.csv`` (and ``runs/``).
         figures: Also draw the figures.
+        progress: Called with a short line at each stage (statistics, every figure, writing).
 
     Returns:
         The summary dict.
@@ -354,7 +357,9 @@ def write_report(out_dir: str | os.PathLike[str], figures: bool = True) -> dict[
         raise FileNotFoundError(f"{out}: no such folder")
     if not csv_path.is_file():
         raise FileNotFoundError(f"{csv_path} not found: not a study folder")
+    say = progress or (lambda _msg: None)
     rows = _sorted_rows(read_rows(csv_path))
+    say(f"report: {len(rows)} runs read; statistics ...")
     summary = build_summary(rows)
     figs: dict[str, list[dict[str, str]]] = {}
     for study, s in summary["studies"].items():
@@ -364,6 +369,7 @@ def write_report(out_dir: str | os.PathLike[str], figures: bool = True) -> dict[
                 continue  # the paper recorded time only in the dynamic study
             name = f"{study}_{metric.split('_')[0]}_box.png"
             if figures:
+                say(f"report: figure {name}")
                 ok = box_plot(rows, study, metric, out / name, s["controllers"], s["conditions"])
             else:
                 ok = (out / name).is_file()
@@ -371,6 +377,7 @@ def write_report(out_dir: str | os.PathLike[str], figures: bool = True) -> dict[
         for scenario in s["scenarios"]:
             name = f"{study}_{scenario}_paths.png"
             if figures:
+                say(f"report: figure {name}")
                 ok = trajectory_overlay(rows, out, study, scenario, out / name, s["controllers"], s["conditions"])
             else:
                 ok = (out / name).is_file()
@@ -385,6 +392,7 @@ def write_report(out_dir: str | os.PathLike[str], figures: bool = True) -> dict[
             ok = rejection_heatmap(s["replication"], out / name) if figures else (out / name).is_file()
             entries.append(_figure_entry(name, ok, figures, "no replication records: rejection-rate figure skipped"))
         figs[study] = entries
+    say("report: writing summary.json and report.md")
     write_json_atomic(out / "summary.json", summary)
     write_bytes_atomic(out / "report.md", render_markdown(summary, figs).encode())
     return summary
