@@ -57,13 +57,12 @@ def test_replicate_seeds_distinct_deterministic_and_paired():
 
 
 def test_replicates_1_reproduces_the_committed_study_plan():
-    # docs/results/validation/runs.csv was made before replications existed (or with replicate 0):
-    # every one of its seeds and orders is replicate 0's plan.
-    csv = ROOT / "docs" / "results" / "validation" / "runs.csv"
+    # the committed replicated validation study: its replicate 0 is exactly the unreplicated plan
+    csv = ROOT / "docs" / "results" / "validation_r10" / "runs.csv"
     if not csv.is_file():
         pytest.skip("no committed validation study")
-    rows = read_rows(csv)
-    assert rows and all(r["replicate"] == 0 for r in rows)
+    rows = [r for r in read_rows(csv) if r["replicate"] == 0]
+    assert rows
     n_ops = max(r["operator"] for r in rows) + 1
     plan = plan_validation(CTRLS, n_operators=n_ops, seed=0, operators_fn=fakes.fake_operators, replicates=1)
     planned = {(s.operator, s.condition.name): (s.seed, s.order) for s in plan}
