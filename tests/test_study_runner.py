@@ -189,3 +189,21 @@ def test_rerun_with_another_seed_into_same_folder_is_refused(tmp_path):
     counting = fakes.Counting()
     counts = run_study("validation", tmp_path, episode_fn=counting, **dict(KW, controllers=("qp", "linear")))
     assert counts["skipped"] == 8 and counting.calls == 2 * 15 - 8
+
+
+def test_cli_alpha_applies_to_the_blending_controllers(tmp_path, capsys, monkeypatch):
+    cli = pytest.importorskip("bsc_qp.cli")
+    import bsc_qp.study.runner as runner_mod
+
+    seen = {}
+
+    def fake_run_study(study, out, **kw):
+        seen.update(kw)
+        return {"planned": 0, "skipped": 0, "done": 0, "errors": 0}
+
+    monkeypatch.setattr(runner_mod, "run_study", fake_run_study)
+    cli.main(["study", "validation", "--controllers", "qp,operator-cbf,linear", "--alpha", "adaptive",
+              "--out", str(tmp_path / "a"), "--no-progress"])
+    assert tuple(seen["controllers"]) == ("qp:adaptive", "operator-cbf", "linear:adaptive")
+    assert cli.main(["study", "validation", "--alpha", "magic", "--out", str(tmp_path / "b")]) == 2
+    assert "magic" in capsys.readouterr().err

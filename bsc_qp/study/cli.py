@@ -24,6 +24,13 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
     try:
         controllers = parse_controllers(args.controllers)
+        if args.alpha is not None:
+            from bsc_qp.sim.controllers import ALPHA_LAWS, BLENDING  # lazy: study -> sim dependency
+
+            if args.alpha not in ALPHA_LAWS:
+                raise ValueError(f"unknown alpha law {args.alpha!r}; choose from {list(ALPHA_LAWS)}")
+            if args.alpha != ALPHA_LAWS[0]:
+                controllers = tuple(f"{c}:{args.alpha}" if c in BLENDING else c for c in controllers)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -102,6 +109,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="comma-separated controllers for the BSC conditions, any name in bsc_qp.sim.CONTROLLERS "
         "(default: qp,linear,linear-angular)",
     )
+    p.add_argument("--alpha", default=None, metavar="NAME",
+                   help="alpha law (enes-book, adaptive) for every blending controller listed without one "
+                        "(default: the paper's enes-book); name both, e.g. qp,qp:adaptive, to compare them")
     p.add_argument("--operators", type=int, default=None, help="number of simulated operators (default 12 / 14)")
     p.add_argument("--seed", type=int, default=0, help="study seed (default 0)")
     p.add_argument("--out", default=None, help="output folder (default results/study_<study>)")
