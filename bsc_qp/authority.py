@@ -140,7 +140,7 @@ class AdaptiveAlpha:
         base = clip_alpha(base)
         dt = float(ctx.dt)
         op, ag = ctx.operator, ctx.autonomy
-        latency = getattr(ctx, "operator_latency_s", 0.0) or 0.0
+        latency = ctx.operator_latency_s  # checked by the controller; guard contexts built by hand
         latency = latency if math.isfinite(latency) and latency > 0.0 else 0.0
         weight = 1.0 / (1.0 + latency / self.latency_half_s)
         k = min(1.0, dt / self.window_s)
@@ -158,10 +158,15 @@ class AdaptiveAlpha:
         alpha = self.trust * base
         return self._resolve_cancellation(alpha, ctx, dt)
 
-    def _cancelling(self, alpha: float, ctx: AlphaContext) -> bool:
+    def _opposite_turns(self, ctx: AlphaContext) -> bool:
+        """Operator and agent turn opposite ways, each faster than ``turn_min_rad_s``."""
         op, ag = ctx.operator, ctx.autonomy
-        if op.w * ag.w >= 0.0 or min(abs(op.w), abs(ag.w)) < self.turn_min_rad_s:
+        return op.w * ag.w < 0.0 and min(abs(op.w), abs(ag.w)) >= self.turn_min_rad_s
+
+    def _cancelling(self, alpha: float, ctx: AlphaContext) -> bool:
+        if not self._opposite_turns(ctx):
             return False
+        op, ag = ctx.operator, ctx.autonomy
         w_blend = (1.0 - alpha) * op.w + alpha * ag.w
         v_blend = (1.0 - alpha) * op.v + alpha * ag.v
         return abs(w_blend) < self.cancel_fraction * max(abs(op.w), abs(ag.w)) and abs(v_blend) < self.stall_speed_m_s
@@ -169,11 +174,9 @@ class AdaptiveAlpha:
     def _resolve_cancellation(self, alpha: float, ctx: AlphaContext, dt: float) -> float:
         if self.commit_s <= 0.0:
             return alpha
-        conflict = ctx.operator.w * ctx.autonomy.w < 0.0 and min(abs(ctx.operator.w), abs(ctx.autonomy.w)) >= \
-            self.turn_min_rad_s
         if self.committed is not None:
             self._commit_left_s -= dt
-            if self._commit_left_s > 0.0 or conflict:
+            if self._commit_left_s > 0.0 or self._opposite_turns(ctx):
                 # re-decide only across a band round 0.5, so the side does not chatter; as trust in a
                 # persistently disagreeing agent falls, the commitment passes to the operator
                 if self.committed == "agent" and alpha < 0.4:
