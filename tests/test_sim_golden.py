@@ -24,9 +24,10 @@ def test_record_matches_golden_fingerprint(stored: dict, name: str) -> None:
         pytest.skip(f"golden records were made with {stored['environment']['numpy']=} on other CPU features; "
                     f"here numpy {env['numpy']}: last-bit differences are possible, so no exact comparison")
     kwargs = dict(golden.CASES)[name]
-    assert golden.fingerprint(kwargs) == stored["records"][name], (
-        f"{name}: the record changed. If the change is meant, run `python tests/golden/golden.py --write` "
-        "and say why in the commit message."
+    d = golden.record_dict(kwargs)
+    assert golden.fingerprint_of(d) == stored["records"][name], (
+        f"{name}: the record changed ({', '.join(golden.changed_parts(name, d, stored)) or 'parts not stored'}). "
+        "If the change is meant, run `python tests/golden/golden.py --write` and say why in the commit message."
     )
 
 

@@ -40,6 +40,34 @@ CASES: list[tuple[str, dict[str, Any]]] = [
                         "disturbance": {"delay_range_s": [0.5, 1.5], "visual_delay_range_s": [0.5, 1.5],
                                         "drift_rad_per_s": 0.1}}),
     ("lab-autonomy", {"scenario": "lab", "controller": "autonomy", "seed": 5, "disturbance": {}}),
+    # added before the episode speed-up (issue 12): every path the speed-up touches - the benchmark's own
+    # case, both blends and the adaptive alpha law, both drift models, fixed / ranged / jittered input delay,
+    # fixed / ranged visual delay, drift compensation, a controller without agent, the no-series path
+    ("doorway-qp-clean", {"scenario": "doorway", "controller": "qp", "seed": 0, "disturbance": {}}),
+    ("doorway-qp-noseries", {"scenario": "doorway", "controller": "qp", "seed": 1, "record_series": False,
+                             "disturbance": {"delay_s": 0.5, "drift_rad_per_s": 0.1}}),
+    ("doorway-qp-adaptive-rotation", {"scenario": "doorway", "controller": "qp:adaptive", "seed": 1,
+                                      "disturbance": {"delay_s": 1.0, "drift_rad_per_s": 0.3,
+                                                      "drift_model": "frame-rotation"}}),
+    ("doorway-linear-delay2-drift0.5", {"scenario": "doorway", "controller": "linear", "seed": 2,
+                                        "disturbance": {"delay_s": 2.0, "drift_rad_per_s": 0.5,
+                                                        "visual_delay_s": 0.5}}),
+    ("construction-qp-adaptive-jitter", {"scenario": "construction", "controller": "qp:adaptive", "seed": 3,
+                                         "disturbance": {"delay_s": 0.5, "jitter_s": 0.3, "visual_delay_s": 0.5,
+                                                         "drift_rad_per_s": 0.3}}),
+    ("construction-qp-compensated", {"scenario": "construction", "controller": "qp", "seed": 6,
+                                     "drift_compensation": True,
+                                     "disturbance": {"delay_s": 1.0, "drift_rad_per_s": 0.5,
+                                                     "drift_model": "frame-rotation"}}),
+    ("lab-linear-ranges-rotation", {"scenario": "lab", "controller": "linear", "seed": 4,
+                                    "disturbance": {"delay_range_s": [0.5, 1.5], "visual_delay_range_s": [0.5, 1.5],
+                                                    "drift_rad_per_s": 0.3, "drift_model": "frame-rotation"}}),
+    ("lab-qp-adaptive-drift0.5", {"scenario": "lab", "controller": "qp:adaptive", "seed": 6,
+                                  "disturbance": {"delay_s": 2.0, "drift_rad_per_s": 0.5}}),
+    ("lab-operator-cbf", {"scenario": "lab", "controller": "operator-cbf", "seed": 7,
+                          "disturbance": {"delay_s": 0.5, "visual_delay_s": 0.5}}),
+    ("construction-linear-stop-bias", {"scenario": "construction", "controller": "linear-stop", "seed": 8,
+                                       "disturbance": {"yaw_bias_rad_per_s": 0.3, "delay_s": 1.0}}),
 ]
 
 
@@ -54,36 +82,72 @@ def environment() -> dict[str, Any]:
     return {"numpy": np.__version__, "cpu_features": sorted(k for k, v in feats.items() if v)}
 
 
-def fingerprint(kwargs: dict[str, Any]) -> str:
-    """SHA-256 of one episode's deterministic record."""
+def record_dict(kwargs: dict[str, Any]) -> dict[str, Any]:
+    """One episode's deterministic record as a JSON-able dict (``to_dict()`` without ``timing``)."""
     from bsc_qp.sim import Disturbance, run_episode
 
     kw = dict(kwargs)
     kw["disturbance"] = Disturbance.from_dict(kw.get("disturbance", {}))
     d = run_episode(**kw).to_dict()
     d.pop("timing")
-    text = json.dumps(d, sort_keys=True, allow_nan=False)
-    return hashlib.sha256(text.encode()).hexdigest()
+    return d
 
 
-def compute() -> dict[str, str]:
-    """Fingerprints of every case."""
-    return {name: fingerprint(kw) for name, kw in CASES}
+def _sha(obj: Any) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, allow_nan=False).encode()).hexdigest()
+
+
+def fingerprint_of(d: dict[str, Any]) -> str:
+    """SHA-256 of a record dict from :func:`record_dict`."""
+    return _sha(d)
+
+
+def parts_of(d: dict[str, Any]) -> dict[str, str]:
+    """Short SHA-256 per part of a record dict (each top-level key; each series and metric on its own), so a
+    changed fingerprint names what changed."""
+    out = {k: _sha(v)[:16] for k, v in d.items() if k not in ("series", "metrics")}
+    out.update({f"series.{k}": _sha(v)[:16] for k, v in d["series"].items()})
+    out.update({f"metrics.{k}": _sha(v)[:16] for k, v in d["metrics"].items()})
+    return out
+
+
+def fingerprint(kwargs: dict[str, Any]) -> str:
+    """SHA-256 of one episode's deterministic record."""
+    return fingerprint_of(record_dict(kwargs))
+
+
+def changed_parts(name: str, d: dict[str, Any], stored: dict[str, Any]) -> list[str]:
+    """The parts of case ``name``'s record dict ``d`` that differ from the stored ones (all, if none stored)."""
+    want = stored.get("parts", {}).get(name, {})
+    got = parts_of(d)
+    return sorted(k for k in set(want) | set(got) if want.get(k) != got.get(k))
+
+
+def compute() -> tuple[dict[str, str], dict[str, dict[str, str]]]:
+    """Fingerprints and per-part fingerprints of every case."""
+    records, parts = {}, {}
+    for name, kw in CASES:
+        d = record_dict(kw)
+        records[name], parts[name] = fingerprint_of(d), parts_of(d)
+    return records, parts
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--write", action="store_true", help="rewrite records.json")
     args = ap.parse_args(argv)
-    got = compute()
+    got, parts = compute()
     if args.write:
-        RECORDS.write_text(json.dumps({"environment": environment(), "records": got}, indent=1) + "\n")
+        RECORDS.write_text(json.dumps({"environment": environment(), "records": got, "parts": parts}, indent=1)
+                           + "\n")
         print(f"wrote {RECORDS}")
         return 0
-    want = json.loads(RECORDS.read_text())["records"]
+    stored = json.loads(RECORDS.read_text())
+    want = stored["records"]
     bad = [k for k in want if got.get(k) != want[k]]
     for k in bad:
-        print(f"changed: {k}")
+        old = stored.get("parts", {}).get(k, {})
+        print(f"changed: {k}: {', '.join(p for p in sorted(parts[k]) if old.get(p) != parts[k][p])}")
     return 1 if bad else 0
 
 
