@@ -7,7 +7,7 @@ extra to install):
 * :mod:`bsc_qp.sim.cli` - ``run`` (one episode), ``demo`` (qp vs linear vs
   manual on the doorway), ``plot`` (re-plot a saved record), ``replay``
   (animate a saved record as a GIF or MP4);
-* :mod:`bsc_qp.study.cli` - ``study`` and ``report``;
+* :mod:`bsc_qp.study.cli` - ``study`` and ``report``; ``sweep`` (:mod:`bsc_qp.study.sweep`, parser here);
 * :mod:`bsc_qp.ros.cli` - ``ros1``, ``ros2`` and ``replay-bag``.
 
 Every bad invocation exits with code 2 and one ``error: ...`` line naming the
@@ -61,6 +61,27 @@ def _register_study(sub: argparse._SubParsersAction) -> None:
     register(sub)
 
 
+def _register_sweep(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("sweep", help="run a declarative grid of episodes from a sweep file (resumable)",
+                       description="Run the grid of a sweep file (JSON, or YAML with PyYAML) into DIR/runs.csv "
+                       "(a rerun resumes) and write DIR/<stem>.md/.json/_cells.csv/*.png (bsc_qp.study.sweep).")
+    p.add_argument("file", help="sweep file (keys: see the README's Sweeps section or bsc_qp.study.sweep)")
+    p.add_argument("--out", default=None, metavar="DIR", help="runs and report folder (default out/sweeps/<name>)")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--seed-base", type=int, default=None, metavar="N", help="base seed (default: the file's, or 0)")
+    p.add_argument("--report-only", action="store_true", help="run nothing; rebuild the report from DIR/runs.csv")
+    p.add_argument("--retry-errors", action="store_true", help="redo runs recorded with an error")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_sweep)
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .study.sweep import cli_main  # lazy: the study and the simulator load only for this command
+
+    return cli_main(args)
+
+
 def _register_ros(sub: argparse._SubParsersAction) -> None:
     from .ros.cli import register
 
@@ -71,6 +92,7 @@ def _register_ros(sub: argparse._SubParsersAction) -> None:
 REGISTRY: list[tuple[Callable[[argparse._SubParsersAction], None], tuple[str, ...], str]] = [
     (_register_sim, ("run", "demo", "plot", "replay"), "sim"),
     (_register_study, ("study", "report"), "sim"),
+    (_register_sweep, ("sweep",), "sim"),
     (_register_ros, ("ros1", "ros2", "replay-bag"), "ros"),
 ]
 

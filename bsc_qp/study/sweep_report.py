@@ -1,0 +1,349 @@
+"""The report of a sweep (``bsc-qp sweep``, ``benchmarks/bench_control.py``): tables, JSON, CSV, figures.
+
+Sections (the sweep file's ``report.tables``):
+
+* ``paired``: the reference controller against every other one, per scenario and metric, two-sided
+  Wilcoxon signed-rank tests (:func:`bsc_qp.study.stats.paired_test`) over every (cell, seed,
+  replicate) pair, Holm-corrected over the whole table (:func:`bsc_qp.study.stats.holm`). Time is
+  compared on the pairs that both finished; success, robot-at-fault collisions, the longest stall
+  and the operator deviation on every pair.
+* ``pooled`` and ``cells``: per (scenario, controller) over the grid, and per grid cell: success
+  rate, collision means, medians of time, stall, deviation, clearance.
+* ``faults``: robot-at-fault collisions per cell, one column per controller.
+* ``clearance``: the distribution of the minimum clearance per controller (quantiles).
+
+Figures (``report.plots``): ``box`` (the box metrics per controller, one column per scenario),
+``faults`` (heat maps of robot-at-fault collisions over delay x drift, one panel per controller and
+drift model) and ``clearance`` (empirical CDFs of the minimum clearance per controller, one panel
+per scenario and one pooled).
+
+Files in the report folder: ``<stem>.md``, ``<stem>.json`` (every number of the tables),
+``<stem>_cells.csv`` (one row per cell and controller) and ``<stem>_<plot>.png``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import sys
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .store import write_bytes_atomic, write_json_atomic
+from .tables import fmt, table
+
+if TYPE_CHECKING:
+    from .sweep import Sweep
+
+__all__ = ["PAIRED", "aggregate", "paired_table", "write_sweep_report"]
+
+Row = Mapping[str, Any]
+
+#: Metrics of the paired table: (metric, pairs used, lower is better).
+PAIRED: tuple[tuple[str, str, bool], ...] = (
+    ("success", "all", False),
+    ("robot_at_fault_collisions", "all", True),
+    ("time_s", "both finished", True),
+    ("stalled_s", "all", True),
+    ("operator_deviation", "all", True),
+)
+#: Paired metrics whose table shows means (rates and counts) instead of medians.
+_MEAN_METRICS = ("success", "robot_at_fault_collisions")
+
+
+def _value(row: Row, metric: str) -> float:
+    v = row[metric]
+    return float(v) if v is not None else math.nan
+
+
+def paired_table(rows: Sequence[Row], scenarios: Sequence[str], controllers: Sequence[str], reference: str = "qp",
+                 metrics: Iterable[str] | None = None) -> list[dict[str, Any]]:
+    """``reference`` against every other controller, per scenario and metric (Holm over the whole table).
+
+    Pairs are runs of the same (scenario, condition, operator, replicate); runs that raised are left out.
+    The ``qp_*`` fields hold the reference controller's numbers (named for the benchmark's default).
+    """
+    from .stats import holm, paired_test
+
+    chosen = set(metrics) if metrics is not None else {m for m, _, _ in PAIRED}
+    by_key = {(r["scenario"], r["condition"], r["operator"], r["replicate"], r["controller"]): r
+              for r in rows if not r["error"]}
+    out: list[dict[str, Any]] = []
+    for sc in scenarios:
+        keys = sorted({k[1:4] for k in by_key if k[0] == sc and k[4] == reference})
+        for other in controllers:
+            if other == reference:
+                continue
+            pairs = [(by_key[(sc, *k, reference)], by_key[(sc, *k, other)]) for k in keys
+                     if (sc, *k, other) in by_key]
+            for metric, which, lower_better in PAIRED:
+                if metric not in chosen:
+                    continue
+                sel = pairs if which == "all" else [(a, b) for a, b in pairs if a["success"] and b["success"]]
+                a = [_value(x, metric) for x, _ in sel]
+                b = [_value(y, metric) for _, y in sel]
+                res = paired_test(a, b)  # differences other - reference
+                wins = sum(1 for x, y in zip(a, b, strict=True) if (x < y if lower_better else x > y))
+                losses = sum(1 for x, y in zip(a, b, strict=True) if (x > y if lower_better else x < y))
+                out.append({"scenario": sc, "baseline": other, "metric": metric, "pairs": which,
+                            "n": res.n, "qp_median": res.median_a, "baseline_median": res.median_b,
+                            "qp_mean": _mean(a), "baseline_mean": _mean(b),
+                            "median_diff_baseline_minus_qp": res.median_diff, "p": res.p_value,
+                            "qp_better": wins, "qp_worse": losses})
+    for r, ph in zip(out, holm([r["p"] for r in out]), strict=True):
+        r["p_holm"] = ph
+    return out
+
+
+def _mean(values: Sequence[float]) -> float:
+    """Mean of the finite values; NaN without any."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return float(v.mean()) if v.size else math.nan
+
+
+def _finite(rows: Sequence[Row], key: str) -> np.ndarray:
+    v = np.array([_value(r, key) for r in rows], dtype=float)
+    return v[np.isfinite(v)]
+
+
+def _stat(rows: Sequence[Row], key: str, fn: Any) -> float | None:
+    v = _finite(rows, key)
+    return float(fn(v)) if v.size else None
+
+
+def aggregate(rows: Sequence[Row]) -> dict[str, Any]:
+    """Counts, rates, means and medians of a group of runs (None where no run has the value)."""
+    n = len(rows)
+    finished = [r for r in rows if r["success"]]
+    return {
+        "n": n,
+        "errors": sum(1 for r in rows if r["error"]),
+        "success_rate": len(finished) / n if n else None,
+        "collisions_mean": _stat(rows, "collisions", np.mean),
+        "robot_at_fault_collisions_mean": _stat(rows, "robot_at_fault_collisions", np.mean),
+        "robot_at_fault_runs": int(np.sum(_finite(rows, "robot_at_fault_collisions") > 0)),
+        "time_s_median": _stat(rows, "time_s", np.median),
+        "time_s_finished_median": _stat(finished, "time_s", np.median),
+        "stalled_s_median": _stat(rows, "stalled_s", np.median),
+        "stalled_s_max": _stat(rows, "stalled_s", np.max),
+        "no_stall_rate": (sum(1 for r in rows if _value(r, "stalled_s") == 0.0) / n if n else None),
+        "operator_deviation_median": _stat(rows, "operator_deviation", np.median),
+        "distance_m_median": _stat(rows, "distance_m", np.median),
+        "min_clearance_m_median": _stat(rows, "min_clearance_m", np.median),
+    }
+
+
+def _cells(sweep: Sweep, rows: Sequence[Row]) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Pooled (scenario, controller) groups and per-cell groups, in the sweep's order."""
+    groups: dict[tuple, list[Row]] = {}
+    for r in rows:
+        groups.setdefault((r["scenario"], r["controller"]), []).append(r)
+        groups.setdefault((r["scenario"], r["controller"], r["drift_model"], r["delay_s"], r["visual_delay_s"],
+                           r["drift_rad_per_s"]), []).append(r)
+    pooled, cells = [], []
+    for sc in sweep.labels:
+        for ctrl in sweep.controllers:
+            if (sc, ctrl) in groups:
+                pooled.append({"scenario": sc, "controller": ctrl, **aggregate(groups[(sc, ctrl)])})
+            for model in sweep.drift_models:
+                for delay in sweep.delays_s:
+                    for vis in sweep.visual_delays_s:
+                        for drift in sweep.drifts_rad_per_s:
+                            sel = groups.get((sc, ctrl, model, delay, vis, drift))
+                            if sel:
+                                cells.append({"scenario": sc, "controller": ctrl, "drift_model": model,
+                                              "delay_s": delay, "visual_delay_s": vis, "drift_rad_per_s": drift,
+                                              **aggregate(sel)})
+    return pooled, cells
+
+
+def clearance_quantiles(sweep: Sweep, rows: Sequence[Row]) -> list[dict[str, Any]]:
+    """Minimum-clearance quantiles per (scenario or ``all``, controller) [m]."""
+    out = []
+    for sc in [*sweep.labels, "all"]:
+        for ctrl in sweep.controllers:
+            v = _finite([r for r in rows if r["controller"] == ctrl and sc in ("all", r["scenario"])],
+                        "min_clearance_m")
+            if v.size:
+                q = np.quantile(v, [0.0, 0.05, 0.25, 0.5])
+                out.append({"scenario": sc, "controller": ctrl, "n": int(v.size), "min": float(q[0]),
+                            "p05": float(q[1]), "p25": float(q[2]), "median": float(q[3])})
+    return out
+
+
+_HEAD = ["n", "success", "collisions", "robot-at-fault", "time [s]", "time finished [s]", "no stall",
+         "longest stall [s]", "op. deviation", "min clearance [m]", "errors"]
+
+
+def _agg_cells(d: Mapping[str, Any]) -> list[str]:
+    return [str(d["n"]), fmt(d["success_rate"], ".0%"), fmt(d["collisions_mean"]),
+            fmt(d["robot_at_fault_collisions_mean"]), fmt(d["time_s_median"], ".1f"),
+            fmt(d["time_s_finished_median"], ".1f"), fmt(d["no_stall_rate"], ".0%"), fmt(d["stalled_s_max"], ".1f"),
+            fmt(d["operator_deviation_median"], ".3f"), fmt(d["min_clearance_m_median"], ".3f"), str(d["errors"])]
+
+
+def _cell_label(d: Mapping[str, Any]) -> list[str]:
+    return [d["drift_model"], f"{d['delay_s']:g}", f"{d['visual_delay_s']:g}", f"{d['drift_rad_per_s']:g}"]
+
+
+def _paired_section(paired: Sequence[Mapping[str, Any]], ref: str) -> list[str]:
+    head = ["scenario", "baseline", "metric", "pairs", "n", ref, "baseline", f"baseline - {ref} (median)",
+            f"{ref} better / worse", "p", "p (Holm)"]
+    body = []
+    for d in paired:
+        use_mean = d["metric"] in _MEAN_METRICS
+        qa, qb = (d["qp_mean"], d["baseline_mean"]) if use_mean else (d["qp_median"], d["baseline_median"])
+        f = ".2f" if use_mean else ".3g"
+        body.append([d["scenario"], d["baseline"], d["metric"] + (" (mean)" if use_mean else " (median)"),
+                     d["pairs"], str(d["n"]), fmt(qa, f), fmt(qb, f), fmt(d["median_diff_baseline_minus_qp"], ".3g"),
+                     f"{d['qp_better']} / {d['qp_worse']}", fmt(d["p"], ".2g"), fmt(d["p_holm"], ".2g")])
+    return [
+        f"## {ref} against each controller (paired over cells x seeds)", "",
+        "Two-sided Wilcoxon signed-rank tests on the paired (cell, seed) episodes; `p (Holm)` is corrected over "
+        f"every row of this table. \"{ref} better / worse\" counts pairs where `{ref}` was strictly better / worse.",
+        "", *table(head, body), "",
+    ]
+
+
+def _faults_section(sweep: Sweep, cells: Sequence[Mapping[str, Any]]) -> list[str]:
+    by = {(c["scenario"], c["drift_model"], c["delay_s"], c["visual_delay_s"], c["drift_rad_per_s"],
+           c["controller"]): c for c in cells}
+    body = []
+    for sc in sweep.labels:
+        for model in sweep.drift_models:
+            for delay in sweep.delays_s:
+                for vis in sweep.visual_delays_s:
+                    for drift in sweep.drifts_rad_per_s:
+                        line = [sc, model, f"{delay:g}", f"{vis:g}", f"{drift:g}"]
+                        for ctrl in sweep.controllers:
+                            c = by.get((sc, model, delay, vis, drift, ctrl))
+                            line.append("-" if c is None else
+                                        f"{fmt(c['robot_at_fault_collisions_mean'])} ({c['robot_at_fault_runs']}/"
+                                        f"{c['n']})")
+                        body.append(line)
+    head = ["scenario", "drift model", "delay [s]", "visual delay [s]", "drift [rad/s]", *sweep.controllers]
+    return ["## Robot-at-fault collisions per cell", "",
+            "Mean robot-at-fault collisions per episode, and (episodes with at least one / episodes).", "",
+            *table(head, body), ""]
+
+
+def _clearance_section(quantiles: Sequence[Mapping[str, Any]]) -> list[str]:
+    body = [[q["scenario"], q["controller"], str(q["n"]), fmt(q["min"], ".3f"), fmt(q["p05"], ".3f"),
+             fmt(q["p25"], ".3f"), fmt(q["median"], ".3f")] for q in quantiles]
+    return ["## Minimum clearance per controller", "",
+            "Quantiles of each episode's minimum clearance [m] (distance from the robot's outline to the nearest "
+            "obstacle or person).", "",
+            *table(["scenario", "controller", "n", "min", "5 %", "25 %", "median"], body), ""]
+
+
+def _markdown(sweep: Sweep, summary: Mapping[str, Any], command: str) -> str:
+    rep = sweep.report
+    n_planned = summary["n_planned"]
+    wall = summary["wall_s"]
+    grid = (f"scenarios {', '.join(sweep.labels)}; controllers {', '.join(sweep.controllers)}; delay "
+            f"{{{', '.join(f'{x:g}' for x in sweep.delays_s)}}} s; visual delay "
+            f"{{{', '.join(f'{x:g}' for x in sweep.visual_delays_s)}}} s; drift "
+            f"{{{', '.join(f'{x:g}' for x in sweep.drifts_rad_per_s)}}} rad/s; drift model(s) "
+            f"{', '.join(sweep.drift_models)}")
+    md = [
+        f"# {rep.title}", "",
+        *([sweep.description, ""] if sweep.description else []),
+        f"{summary['n_runs']} of {n_planned} episodes; {grid}; {len(sweep.operators)} seed(s) per cell (operators "
+        f"{_ranges(sweep.operators)} of `sample_operators({sweep.n_population}, {sweep.seed_base})` with run-to-run "
+        f"variability), {sweep.replicates} replicate(s)"
+        + (f"; {summary['jobs']} job(s), {wall:.0f} s wall" if wall is not None else "")
+        + ". Collisions and success rate are means, time / distance / min clearance medians; \"time\" counts a "
+        "timeout as the time limit, \"time finished\" is over finished runs only; \"no stall\" is the share of runs "
+        "whose longest stall is 0; the operator deviation is the mean distance between the sent and the operator's "
+        "command (`bsc_qp.sim.metrics`)." + (f" Command: `{command}`." if command else ""),
+        "",
+    ]
+    if summary["n_runs"] < n_planned:
+        md += [f"**Incomplete:** {n_planned - summary['n_runs']} planned episodes are not in `runs.csv` yet; rerun "
+               "the sweep to finish them.", ""]
+    if "paired" in rep.tables:
+        md += _paired_section(summary["paired"], rep.reference)
+    if "pooled" in rep.tables:
+        md += ["## Pooled over the grid", "",
+               *table(["scenario", "controller", *_HEAD], [[d["scenario"], d["controller"], *_agg_cells(d)]
+                                                          for d in summary["pooled"]]), ""]
+    if "faults" in rep.tables:
+        md += _faults_section(sweep, summary["cells"])
+    if "clearance" in rep.tables:
+        md += _clearance_section(summary["clearance"])
+    if "cells" in rep.tables:
+        head = ["scenario", "controller", "drift model", "delay [s]", "visual delay [s]", "drift [rad/s]", *_HEAD]
+        md += ["## Per cell", "",
+               *table(head, [[d["scenario"], d["controller"], *_cell_label(d), *_agg_cells(d)]
+                             for d in summary["cells"]]), ""]
+    md += [f"![{p}]({rep.stem}_{p}.png)" for p in summary["figures"]]
+    return "\n".join(md) + "\n"
+
+
+def _ranges(values: Sequence[int]) -> str:
+    """``0-2, 5`` for ``(0, 1, 2, 5)``."""
+    parts, start = [], None
+    for k, v in enumerate(values):
+        if start is None:
+            start = v
+        if k + 1 == len(values) or values[k + 1] != v + 1:
+            parts.append(f"{start}" if start == v else f"{start}-{v}")
+            start = None
+    return ", ".join(parts)
+
+
+def _cells_csv(cells: Sequence[Mapping[str, Any]]) -> bytes:
+    buf = io.StringIO()
+    if cells:
+        w = csv.DictWriter(buf, fieldnames=list(cells[0]), lineterminator="\n")
+        w.writeheader()
+        for c in cells:
+            w.writerow({k: ("" if v is None else repr(v) if isinstance(v, float) else v) for k, v in c.items()})
+    return buf.getvalue().encode()
+
+
+def write_sweep_report(sweep: Sweep, rows: Sequence[Row], out_dir: Path, *, wall_s: float | None = None,
+                       n_done: int | None = None, jobs: int = 1, command: str = "", figures: bool = True,
+                       counts: Mapping[str, int] | None = None) -> dict[str, Any]:
+    """Write ``<stem>.md``, ``<stem>.json``, ``<stem>_cells.csv`` and the chosen PNGs; return the summary.
+
+    Args:
+        sweep: The sweep (grid, order, report choices).
+        rows: Its runs (``runs.csv`` rows of the planned runs).
+        out_dir: Report folder (created).
+        wall_s: Wall time of the run that just happened [s] (None: a report-only rebuild).
+        n_done: Episodes that run executed (for the episodes/s figure).
+        jobs: Worker processes it used.
+        command: Command line quoted in the report.
+        figures: Write the PNGs.
+        counts: ``execute_runs``'s counts, kept in the JSON.
+    """
+    rep = sweep.report
+    pooled, cells = _cells(sweep, rows)
+    paired = (paired_table(rows, sweep.labels, sweep.controllers, rep.reference, rep.paired)
+              if "paired" in rep.tables and rep.paired else [])
+    rate = n_done / wall_s if wall_s and n_done else None
+    summary: dict[str, Any] = {
+        "name": sweep.name, "seeds": len(sweep.operators), "seed": sweep.seed_base, "operators": list(sweep.operators),
+        "drift_models": list(sweep.drift_models), "replicates": sweep.replicates, "jobs": jobs, "wall_s": wall_s,
+        "episodes_per_s": rate, "n_runs": len(rows), "n_planned": sweep.n_runs, "command": command,
+        "paired": paired, "pooled": pooled, "cells": cells, "clearance": clearance_quantiles(sweep, rows),
+        "counts": dict(counts or {}), "figures": [],
+    }
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if figures and rows:
+        from .sweep_plots import PLOTTERS
+
+        for name in rep.plots:
+            print(f"sweep report: figure {name}", file=sys.stderr, flush=True)
+            if PLOTTERS[name](sweep, rows, out_dir / f"{rep.stem}_{name}.png"):
+                summary["figures"].append(name)
+    write_json_atomic(out_dir / f"{rep.stem}.json", summary)
+    write_bytes_atomic(out_dir / f"{rep.stem}_cells.csv", _cells_csv(cells))
+    write_bytes_atomic(out_dir / f"{rep.stem}.md", _markdown(sweep, summary, command).encode())
+    return summary
