@@ -12,31 +12,37 @@ Typical use in a robot loop::
     send(result.command)
 """
 
-from .arbitration import AlphaContext, AlphaLaw, ConstantAlpha, EnesBookAlpha, ObstacleDistanceAlpha
-from .authority import AdaptiveAlpha
-from .backends import available_backends
-from .baselines import CollisionMonitorBlend, MonitorConfig, OperatorCBFFilter
-from .blend_qp import BlendedQPController, QPProblem
-from .constraints import Constraint, FillReport, LinearConstraint
-from .context import TickContext
-from .controller import EMPTY_OBSTACLES, ControlResult, SharedController
-from .drift_estimator import DriftEstimatorConfig, HeadingDriftEstimator
-from .exceptions import BscQPError, ConfigurationError, InvalidInput, SolverFailure, TickFailure, UnknownBackend
-from .inputs import SAFE_DT_S, TickInputs, check_inputs
-from .kinematics import DifferentialDrive, Omnidirectional, RobotModel, integrate_arc
-from .linear_blend import LinearBlendController
-from .tasks import (
-    AccelerationLimits,
-    BlendedPrimaryTask,
-    HeadingTask,
-    NonholonomicConstraint,
-    ObstacleBarrier,
-    OperatorFidelityTask,
-    SmoothnessTask,
-    Task,
-    VelocityLimits,
-)
-from .types import Pose2D, Twist, wrap_angle
+from typing import TYPE_CHECKING
+
+from ._lazy import lazy_exports
+
+if TYPE_CHECKING:  # the public names; each is imported on first use (bsc_qp._lazy)
+    from .arbitration import AlphaContext, AlphaLaw, ConstantAlpha, EnesBookAlpha, ObstacleDistanceAlpha
+    from .authority import AdaptiveAlpha
+    from .backends import available_backends
+    from .baselines import CollisionMonitorBlend, MonitorConfig, OperatorCBFFilter
+    from .blend_qp import BlendedQPController, QPProblem
+    from .constraints import Constraint, FillReport, LinearConstraint
+    from .context import TickContext
+    from .controller import EMPTY_OBSTACLES, ControlResult, SharedController
+    from .drift_estimator import DriftEstimatorConfig, HeadingDriftEstimator
+    from .exceptions import BscQPError, ConfigurationError, InvalidInput, SolverFailure, TickFailure, UnknownBackend
+    from .inputs import SAFE_DT_S, TickInputs, check_inputs
+    from .kinematics import DifferentialDrive, Omnidirectional, RobotModel, integrate_arc
+    from .linear_blend import LinearBlendController
+    from .tasks import (
+        AccelerationLimits,
+        BlendedPrimaryTask,
+        HeadingTask,
+        NonholonomicConstraint,
+        ObstacleBarrier,
+        OperatorFidelityTask,
+        SmoothnessTask,
+        Task,
+        VelocityLimits,
+    )
+    from .types import Pose2D, Twist, wrap_angle
+
 
 __version__ = "0.1.0"
 
@@ -89,3 +95,5 @@ __all__ = [
     "Twist",
     "wrap_angle",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, __file__, globals())

@@ -355,19 +355,30 @@ def available_backends() -> list[str]:
 
 
 def make_backend(backend: str | QPBackend, **options: Any) -> QPBackend:
-    """Build a backend from its name (see the module docstring) or pass one through."""
+    """Build a backend from its name (see the module docstring) or pass one through.
+
+    Only the named backend's package is imported (a controller on DAQP never loads OSQP, CasADi or
+    qpsolvers: start-up time); :func:`available_backends` is consulted only to name the valid choices
+    when the name is unknown or its package is missing.
+    """
     if isinstance(backend, QPBackend):
         return backend
     if not isinstance(backend, str):
         raise UnknownBackend(repr(backend), available_backends())
-    avail = available_backends()
-    if backend == "daqp" and "daqp" in avail:
-        return DaqpBackend(**options)
-    if backend == "osqp" and "osqp" in avail:
-        return OsqpBackend(**options)
-    if (backend == "casadi" or backend.startswith("casadi:")) and "casadi" in avail:
-        return CasadiBackend(backend.partition(":")[2] or "daqp", **options)
+    try:
+        if backend == "daqp":
+            return DaqpBackend(**options)
+        if backend == "osqp":
+            return OsqpBackend(**options)
+        if backend == "casadi" or backend.startswith("casadi:"):
+            return CasadiBackend(backend.partition(":")[2] or "daqp", **options)
+    except ImportError:
+        pass  # as before: a bare name may still be one of qpsolvers' solvers
+    try:
+        import qpsolvers
+    except ImportError:
+        raise UnknownBackend(backend, available_backends()) from None
     name = backend.removeprefix("qpsolvers:")
-    if f"qpsolvers:{name}" in avail:
+    if name in qpsolvers.available_solvers:
         return QpsolversBackend(name, **options)
-    raise UnknownBackend(backend, avail)
+    raise UnknownBackend(backend, available_backends())

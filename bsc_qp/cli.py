@@ -10,6 +10,10 @@ extra to install):
 * :mod:`bsc_qp.study.cli` - ``study`` and ``report``; ``sweep`` (:mod:`bsc_qp.study.sweep`, parser here);
 * :mod:`bsc_qp.ros.cli` - ``ros1``, ``ros2`` and ``replay-bag``.
 
+Start-up: only the package that owns the sub-command named on the command line is registered (and
+imported); ``bsc-qp``, ``bsc-qp --help`` or an unknown name registers them all. ``--version`` reads the
+installed metadata only when given.
+
 Every bad invocation exits with code 2 and one ``error: ...`` line naming the
 problem (no usage block, no traceback); Ctrl-C exits 130 with one line.
 Also runs as ``python -m bsc_qp``.
@@ -47,6 +51,18 @@ def _version() -> str:
         return version("bsc-qp")
     except PackageNotFoundError:  # running from a source tree that was never installed
         return "unknown (not installed)"
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: prints ``bsc-qp VERSION`` and exits; the metadata is read only then (start-up time)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any,
+                 option_string: str | None = None) -> None:
+        sys.stdout.write(f"bsc-qp {_version()}\n")  # stdout, as argparse's own version action
+        parser.exit(0)
 
 
 def _register_sim(sub: argparse._SubParsersAction) -> None:
@@ -110,12 +126,28 @@ def _add_stubs(sub: argparse._SubParsersAction, names: tuple[str, ...], extra: s
         p.set_defaults(func=lambda args, name=name: fail(f"bsc-qp {name} {hint}"))
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The top-level parser: every registered package's sub-commands, or stubs where an extra is missing."""
+def _wanted(argv: Sequence[str] | None) -> list[tuple[Callable[[argparse._SubParsersAction], None],
+                                                      tuple[str, ...], str]]:
+    """The REGISTRY entries to register: the one owning the first non-option word of ``argv``, else all."""
+    if argv is not None:
+        command = next((a for a in argv if not a.startswith("-")), None)
+        for entry in REGISTRY:
+            if command in entry[1]:
+                return [entry]
+    return list(REGISTRY)
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The top-level parser: registered packages' sub-commands, or stubs where an extra is missing.
+
+    Args:
+        argv: The command line about to be parsed. When given and it names a sub-command, only the
+            package that owns it is registered (the others are not imported); None registers all.
+    """
     parser = _Parser(prog="bsc-qp", description="Blended human-robot shared control as a per-tick QP.")
-    parser.add_argument("--version", action="version", version=f"bsc-qp {_version()}")
+    parser.add_argument("--version", action=_VersionAction, help="print the installed version and exit")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
-    for register, names, extra in REGISTRY:
+    for register, names, extra in _wanted(argv):
         try:
             register(sub)
         except ImportError as exc:
@@ -143,8 +175,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     from .exceptions import BscQPError
 
     try:
-        parser = build_parser()
-        args = parser.parse_args(list(argv) if argv is not None else None)
+        words = list(argv) if argv is not None else sys.argv[1:]
+        parser = build_parser(words)
+        args = parser.parse_args(words)
         func: Any = args.func
         code = int(func(args) or 0)
         sys.stdout.flush()

@@ -18,14 +18,20 @@ package), :mod:`~bsc_qp.sim.operators` (simulated humans package),
 (the atomic writer), :mod:`~bsc_qp.sim.checks` (the parameter checker).
 """
 
-from .controllers import CONTROLLERS, make_controller
-from .disturbances import Disturbance
-from .episode import Episode
-from .metrics import METRIC_NAMES
-from .operators import OperatorParams, SimulatedOperator, sample_operators
-from .record import EpisodeRecord
-from .runner import run_episode
-from .scenarios import Scenario, ScenarioError, build_layout, list_scenarios, load_scenario
+from typing import TYPE_CHECKING
+
+from .._lazy import lazy_exports
+
+if TYPE_CHECKING:  # the public names; each is imported on first use (bsc_qp._lazy)
+    from .controllers import CONTROLLERS, make_controller
+    from .disturbances import Disturbance
+    from .episode import Episode
+    from .metrics import METRIC_NAMES
+    from .operators import OperatorParams, SimulatedOperator, sample_operators
+    from .record import EpisodeRecord
+    from .runner import run_episode
+    from .scenarios import Scenario, ScenarioError, build_layout, list_scenarios, load_scenario
+
 
 __all__ = [
     "CONTROLLERS",
@@ -44,3 +50,5 @@ __all__ = [
     "run_episode",
     "sample_operators",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, __file__, globals())

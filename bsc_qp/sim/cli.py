@@ -10,24 +10,36 @@ Examples::
 Outputs are checked before any simulation runs, and errors name the path given. A user error is raised
 as ``ValueError`` (or a :class:`~bsc_qp.exceptions.BscQPError`); :func:`bsc_qp.cli.main` prints it as one
 ``error: ...`` line and exits 2.
+
+Start-up: building these parsers imports only the scenario loader and the name lists; the episode
+machinery (and pymunk), tqdm, matplotlib and the bag writer are imported when a command needs them.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import importlib.util
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .controllers import ALPHA_LAWS, CONTROLLERS
 from .disturbances import DRIFT_MODELS, Disturbance
 from .files import check_output_path
-from .frame import TickFrame
-from .runner import run_episode
 from .scenarios import list_scenarios, load_scenario
 
-__all__ = ["register", "Progress", "DEMO_LEGEND"]
+if TYPE_CHECKING:
+    from .frame import TickFrame
+    from .record import EpisodeRecord
+
+__all__ = ["register", "require_sim_extra", "Progress", "DEMO_LEGEND", "SIM_MODULES", "run_episode"]
+
+#: What an episode cannot run without (pymunk: the physics; scipy: the DWA agent's navigation function);
+#: :func:`require_sim_extra` checks they are installed without importing them. matplotlib and tqdm are needed only by
+#: ``--plot`` and the progress bar, and a missing one is named when that runs (:func:`bsc_qp.cli.main`).
+SIM_MODULES = ("pymunk", "scipy")
 
 #: What the demo table's columns mean (printed under it).
 DEMO_LEGEND = """\
@@ -53,23 +65,37 @@ class Progress:
     """
 
     def __init__(self, total_s: float, label: str, enabled: bool | None = None, file: Any = None) -> None:
-        from tqdm import tqdm
+        stream = file if file is not None else sys.stderr
+        if enabled is None:  # tqdm's rule for disable=None, decided here so a hidden bar never imports tqdm
+            try:
+                enabled = bool(stream.isatty())
+            except (AttributeError, ValueError):
+                enabled = False
+        self._bar: Any = None
+        if enabled:
+            from tqdm import tqdm
 
-        self._bar = tqdm(total=round(total_s, 2), desc=label, unit="sim s", leave=False,
-                         disable=None if enabled is None else not enabled,
-                         file=file if file is not None else sys.stderr,
-                         bar_format="{desc}: {n:.1f}/{total:.0f} sim s |{bar}| {elapsed}")
+            self._bar = tqdm(total=round(total_s, 2), desc=label, unit="sim s", leave=False, file=stream,
+                             bar_format="{desc}: {n:.1f}/{total:.0f} sim s |{bar}| {elapsed}")
         self._shown = 0.0
 
     def __call__(self, frame: TickFrame) -> None:
         t = frame.t + frame.dt
-        if t - self._shown >= 0.5:
+        if self._bar is not None and t - self._shown >= 0.5:
             self._bar.update(round(t - self._shown, 2))
             self._shown = t
 
     def close(self) -> None:
         """Remove the bar."""
-        self._bar.close()
+        if self._bar is not None:
+            self._bar.close()
+
+
+def run_episode(*args: Any, **kwargs: Any) -> EpisodeRecord:
+    """:func:`bsc_qp.sim.runner.run_episode`, imported on the first call (keeps ``--help`` fast)."""
+    from .runner import run_episode as run
+
+    return run(*args, **kwargs)
 
 
 def seed_type(text: str) -> int:
@@ -112,8 +138,25 @@ def _check_outputs(*paths: Path | None) -> str | None:
     return None
 
 
+def require_sim_extra() -> None:
+    """Check that every module in :data:`SIM_MODULES` is installed, without importing any (start-up time).
+
+    Raises:
+        ModuleNotFoundError: One is missing (its ``name`` says which); a sub-command's ``register`` raises
+            it so that :mod:`bsc_qp.cli` adds stubs that name the extra.
+    """
+    for name in SIM_MODULES:
+        if importlib.util.find_spec(name) is None:
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+
+
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add ``run``, ``demo``, ``plot`` and ``replay`` to the ``bsc-qp`` sub-commands."""
+    """Add ``run``, ``demo``, ``plot`` and ``replay`` to the ``bsc-qp`` sub-commands.
+
+    Raises:
+        ModuleNotFoundError: The ``sim`` extra is missing (:func:`require_sim_extra`).
+    """
+    require_sim_extra()
     fmt = argparse.ArgumentDefaultsHelpFormatter
     p = sub.add_parser("run", help="run one simulated episode and print its metrics", formatter_class=fmt,
                        description="Run one simulated episode and print its metrics.")
@@ -170,11 +213,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.set_defaults(func=_cmd_replay)
 
 
-def _add_bag_option(p: argparse.ArgumentParser) -> None:
-    """``--bag FILE`` of ``run`` (the ``bag`` extra's writer, :mod:`bsc_qp.bags`)."""
+def _bag_path(text: str) -> Path:
+    """argparse type of ``--bag``: :func:`bsc_qp.bags.cli.bag_path`, imported only when ``--bag`` is given."""
     from ..bags.cli import bag_path
 
-    p.add_argument("--bag", type=bag_path, default=None, help="write the episode as a ROS bag: FILE.mcap (ROS 2, "
+    return bag_path(text)
+
+
+def _add_bag_option(p: argparse.ArgumentParser) -> None:
+    """``--bag FILE`` of ``run`` (the ``bag`` extra's writer, :mod:`bsc_qp.bags`)."""
+    p.add_argument("--bag", type=_bag_path, default=None, help="write the episode as a ROS bag: FILE.mcap (ROS 2, "
                    "MCAP) or FILE.bag (ROS 1); needs the 'bag' extra")
 
 
@@ -203,12 +251,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise ValueError(why)
     dist = _disturbance(args)
     scen = load_scenario(args.scenario)
-    from ..bags.cli import episode_bag
-
     spec = args.controller if args.alpha == ALPHA_LAWS[0] else f"{args.controller}:{args.alpha}"
+    bag: Any = contextlib.nullcontext([])
+    if args.bag is not None:
+        from ..bags.cli import episode_bag
+
+        bag = episode_bag(args.bag, args.scenario, spec)
     progress = Progress(scen.time_limit_s, f"{scen.name} {spec}", False if args.no_progress else None)
     try:
-        with episode_bag(args.bag, args.scenario, spec) as observers:
+        with bag as observers:
             rec = run_episode(scen, spec, disturbance=dist, seed=args.seed, control_hz=args.control_hz,
                               physics_hz=args.physics_hz, observers=[*observers, progress])
     finally:

@@ -11,21 +11,34 @@ and storage guarantees, :mod:`bsc_qp.study.stats` for the tests, and
 the simulator) are imported lazily.
 """
 
-from .design import (
-    BSC_CONTROLLERS,
-    VALIDATION_CONDITIONS,
-    Condition,
-    RunSpec,
-    derive_seed,
-    dynamic_conditions,
-    parse_controllers,
-    plan_dynamic,
-    plan_validation,
-)
-from .report import build_summary, write_report
-from .runner import STUDIES, StudyTerminated, execute_runs, run_one, run_study
-from .stats import PAPER_HYPOTHESES, PairedResult, controller_comparisons, paired_test, paper_hypotheses, rank_biserial
-from .store import COLUMNS, METRIC_KEYS, read_rows
+from typing import TYPE_CHECKING
+
+from .._lazy import lazy_exports
+
+if TYPE_CHECKING:  # the public names; each is imported on first use (bsc_qp._lazy)
+    from .design import (
+        BSC_CONTROLLERS,
+        VALIDATION_CONDITIONS,
+        Condition,
+        RunSpec,
+        derive_seed,
+        dynamic_conditions,
+        parse_controllers,
+        plan_dynamic,
+        plan_validation,
+    )
+    from .report import build_summary, write_report
+    from .runner import STUDIES, StudyTerminated, execute_runs, run_one, run_study
+    from .stats import (
+        PAPER_HYPOTHESES,
+        PairedResult,
+        controller_comparisons,
+        paired_test,
+        paper_hypotheses,
+        rank_biserial,
+    )
+    from .store import COLUMNS, METRIC_KEYS, read_rows
+
 
 __all__ = [
     "BSC_CONTROLLERS",
@@ -54,3 +67,5 @@ __all__ = [
     "run_study",
     "write_report",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, __file__, globals())

@@ -95,7 +95,15 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add the ``study`` and ``report`` sub-commands to a parser's sub-parsers."""
+    """Add the ``study`` and ``report`` sub-commands to a parser's sub-parsers.
+
+    Raises:
+        ModuleNotFoundError: The ``sim`` extra is missing (the studies run the simulator; checked without
+            importing it, as every study module is imported only when its command runs).
+    """
+    from ..sim.cli import require_sim_extra
+
+    require_sim_extra()
     p = subparsers.add_parser(
         "study",
         help="run one of the paper's simulated user studies (resumable)",
