@@ -51,6 +51,7 @@ from .backends import QPBackend, make_backend
 from .constraints import AccelerationLimits, Constraint, NonholonomicConstraint, ObstacleBarrier, VelocityLimits
 from .context import TickContext
 from .controller import ControlResult, SharedController
+from .deflection import ObstacleDeflection
 from .exceptions import ConfigurationError, InvalidInput, SolverFailure
 from .inputs import TickInputs, check_inputs, check_real
 from .kinematics import DifferentialDrive, RobotModel
@@ -81,6 +82,9 @@ class BlendedQPController(SharedController):
         backend: ``"daqp"`` (default), ``"osqp"``, ``"qpsolvers:NAME"``, or a
             :class:`~bsc_qp.backends.QPBackend` instance.
         backend_options: Keyword settings passed to the backend's constructor.
+        deflection: Reference shaping that turns a blocked forward command toward the nearest
+            free heading (:class:`~bsc_qp.deflection.ObstacleDeflection`), or None (default: the
+            blend is tracked as it is, the paper's behaviour). Its report is ``extras["deflection"]``.
         **kwargs: ``strict``, ``operator_timeout_s``, ``autonomy_timeout_s``,
             ``on_operator_loss`` (see :class:`~bsc_qp.controller.SharedController`).
 
@@ -104,9 +108,13 @@ class BlendedQPController(SharedController):
         constraints: Sequence[Constraint] = (),
         backend: str | QPBackend = "daqp",
         backend_options: dict[str, Any] | None = None,
+        deflection: ObstacleDeflection | None = None,
         **kwargs: Any,
     ) -> None:
         super().__init__(robot, alpha, **kwargs)
+        if deflection is not None and not isinstance(deflection, ObstacleDeflection):
+            raise ConfigurationError("deflection", deflection, "expected an ObstacleDeflection or None")
+        self.deflection = deflection
         if priority not in ("strict", "weighted"):
             raise ConfigurationError("priority", priority, "choose 'strict' or 'weighted'")
         self.priority = priority
@@ -145,10 +153,15 @@ class BlendedQPController(SharedController):
 
     # ------------------------------------------------------------------ QP
     def _build(self, inputs: TickInputs, operator: Twist, autonomy: Twist, alpha: float,
-               reference: Twist) -> tuple[TickContext, dict[str, Any]]:
-        """The tick's context, and the QP written into the assembly's buffers (with the fills' reports)."""
+               reference: Twist) -> tuple[TickContext, dict[str, Any], dict[str, Any] | None]:
+        """The tick's context, and the QP written into the assembly's buffers (with the fills' reports),
+        and the deflection's report (None without one; with one the context's reference is shaped)."""
+        deflected = None
+        if self.deflection is not None:
+            reference, deflected = self.deflection.shape(reference, inputs.obstacles_in_robot, self.robot.radius,
+                                                         self.robot.max_angular)
         ctx = TickContext(self.robot, inputs, operator, autonomy, alpha, reference, self._u_prev)
-        return ctx, self._qp.fill(ctx)
+        return ctx, self._qp.fill(ctx), deflected
 
     def build_qp(
         self,
@@ -182,8 +195,17 @@ class BlendedQPController(SharedController):
             a = self._alpha(inp, op, ag)
         else:
             a = self._alpha_value(alpha)
-        ctx, reports = self._build(inp, op, ag, a, self._blend(op, ag, a))
+        side = self.deflection.side if self.deflection is not None else 0
+        ctx, reports, _ = self._build(inp, op, ag, a, self._blend(op, ag, a))
+        if self.deflection is not None:
+            self.deflection.side = side  # build_qp leaves the controller's state as it was
         return self._qp.problem(ctx, reports)
+
+    def reset(self, command: Twist | None = None) -> None:
+        """As :meth:`SharedController.reset`, and forget the deflection's side."""
+        super().reset(command)
+        if self.deflection is not None:
+            self.deflection.reset()
 
     @staticmethod
     def _alpha_value(alpha: Any) -> float:
@@ -239,7 +261,8 @@ class BlendedQPController(SharedController):
         self, inputs: TickInputs, operator: Twist, autonomy: Twist, alpha: float, reference: Twist
     ) -> ControlResult:
         robot, qp = self.robot, self._qp
-        ctx, reports = self._build(inputs, operator, autonomy, alpha, reference)
+        ctx, reports, deflected = self._build(inputs, operator, autonomy, alpha, reference)
+        reference = ctx.reference
         x, status, t_solve = self._solve()
         stages = 1
         if x is not None and self._stage2 is not None:
@@ -283,5 +306,6 @@ class BlendedQPController(SharedController):
             solve_time_s=t_solve,
             slack=slack,
             stage=stages,
-            extras={"x": x, "reports": reports},
+            extras={"x": x, "reports": reports} if deflected is None else
+            {"x": x, "reports": reports, "deflection": deflected},
         )

@@ -72,7 +72,8 @@ def make_controller(name: str, robot: RobotModel) -> Any:
     ``ALPHA`` (:data:`ALPHA_LAWS`, default ``enes-book``) replaces ``EnesBookAlpha()`` below for the
     blending controllers (:data:`BLENDING`).
 
-    * ``qp``: ``BlendedQPController(robot, alpha=EnesBookAlpha())``
+    * ``qp``: ``BlendedQPController(robot, alpha=EnesBookAlpha())``; ``qp:adaptive`` also turns a
+      blocked forward command toward the nearest free heading (``deflection=ObstacleDeflection()``)
     * ``linear``: ``LinearBlendController(robot, alpha=EnesBookAlpha())`` (paper: all task components)
     * ``linear-angular``: ``LinearBlendController(..., variant="angular")`` (published code: yaw only)
     * ``linear-stop``: ``CollisionMonitorBlend(robot, alpha=EnesBookAlpha())``: the linear blend behind
@@ -91,7 +92,12 @@ def make_controller(name: str, robot: RobotModel) -> Any:
     if name == "qp":
         from ..blend_qp import BlendedQPController
 
-        return BlendedQPController(robot, alpha=alpha)
+        deflection = None
+        if alpha_name == "adaptive":
+            from ..deflection import ObstacleDeflection
+
+            deflection = ObstacleDeflection()
+        return BlendedQPController(robot, alpha=alpha, deflection=deflection)
     if name == "linear-stop":
         from ..baselines import CollisionMonitorBlend
 

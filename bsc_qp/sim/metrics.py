@@ -25,11 +25,19 @@ Metric names (exactly the keys of ``EpisodeRecord.metrics``):
                            one stretch, which spans from the first window's start to the last
                            window's end). Flags deadlocks (robot parked, e.g. agent and
                            operator cancelling out) that ``success`` alone hides.
+``commanded_stall_s``      the same, counting only windows in which the operator kept commanding
+                           motion: the mean forward speed of the operator commands the controller
+                           received over the window is at least 0.1 m/s (``COMMANDED_SPEED_M_S``;
+                           ticks without a command count as 0). Over a 3 s window such commands
+                           ask for at least 0.3 m, three times the stall distance, so the
+                           standstill is not the operator's own pause or back-and-forth. A stall
+                           the operator did not ask for; ``stalled_s`` counts both kinds.
 ========================== ===========================================================
 
 The stall thresholds are a modelling choice of this simulator (not from the paper):
 0.1 m is about half the TurtleBot 2's footprint radius and 3 s equals the DWA agent's
-``stuck_time_s``.
+``stuck_time_s``; 0.1 m/s for "keeps commanding motion" is the speed that covers three
+stall distances in one window.
 """
 
 from __future__ import annotations
@@ -39,12 +47,16 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["METRIC_NAMES", "STALL_DISTANCE_M", "STALL_WINDOW_S", "compute_metrics", "longest_stall_s"]
+__all__ = ["COMMANDED_SPEED_M_S", "METRIC_NAMES", "STALL_DISTANCE_M", "STALL_WINDOW_S", "compute_metrics",
+           "longest_stall_s"]
 
 #: Window of the stall metric [s] (modelling choice, = DWA ``stuck_time_s``).
 STALL_WINDOW_S = 3.0
 #: Largest excursion within a window that still counts as stalled [m] (modelling choice).
 STALL_DISTANCE_M = 0.1
+#: Mean commanded forward speed over a window above which the operator "keeps commanding motion"
+#: [m/s] (modelling choice: 3 stall distances per window).
+COMMANDED_SPEED_M_S = 0.1
 
 METRIC_NAMES = (
     "success",
@@ -58,6 +70,7 @@ METRIC_NAMES = (
     "operator_deviation",
     "fallback_count",
     "stalled_s",
+    "commanded_stall_s",
 )
 
 
@@ -67,6 +80,8 @@ def longest_stall_s(
     y: np.ndarray,
     window_s: float = STALL_WINDOW_S,
     distance_m: float = STALL_DISTANCE_M,
+    commanded_v: np.ndarray | None = None,
+    commanded_speed_m_s: float = COMMANDED_SPEED_M_S,
 ) -> float:
     """Longest stalled stretch [s] of a sampled path (see ``stalled_s`` in the module docstring).
 
@@ -76,6 +91,10 @@ def longest_stall_s(
         y: True y positions [m].
         window_s: Window length [s].
         distance_m: A window is stalled when every sample stays within this distance of its first one [m].
+        commanded_v: Optional commanded forward speed per sample [m/s] (NaN = no command = 0): then a
+            window counts only when the mean command over it is at least ``commanded_speed_m_s``
+            (``commanded_stall_s``).
+        commanded_speed_m_s: See ``commanded_v`` [m/s].
 
     Returns:
         The longest stretch [s]; 0.0 when no window is stalled or the path is shorter than one window.
@@ -94,6 +113,9 @@ def longest_stall_s(
     ys = np.lib.stride_tricks.sliding_window_view(np.asarray(y, dtype=float), w + 1)
     d2 = (xs - xs[:, :1]) ** 2 + (ys - ys[:, :1]) ** 2
     stalled = np.max(d2, axis=1) < distance_m * distance_m  # (n - w,) window starts
+    if commanded_v is not None:
+        v = np.nan_to_num(np.asarray(commanded_v, dtype=float), nan=0.0)
+        stalled &= np.lib.stride_tricks.sliding_window_view(v, w + 1).mean(axis=1) >= commanded_speed_m_s
     if not stalled.any():
         return 0.0
     best = 0
@@ -158,4 +180,5 @@ def compute_metrics(
         "operator_deviation": float(np.mean(dev)) if len(dev) else 0.0,
         "fallback_count": int(np.count_nonzero(np.asarray(series["fallback"], dtype=bool))),
         "stalled_s": longest_stall_s(series["t"], x, y) if "t" in series else 0.0,
+        "commanded_stall_s": longest_stall_s(series["t"], x, y, commanded_v=series["op_v"]) if "t" in series else 0.0,
     }

@@ -76,7 +76,8 @@ COLUMNS: tuple[str, ...] = (
 #: Columns added after the first release, with the value rows of older files get. A ``runs.csv``
 #: whose header is :data:`COLUMNS` without some of these is read (and upgraded on the next append).
 #: Files from before ``drift_model`` existed were made with the frame-rotation model (the only one).
-ADDED_COLUMNS: dict[str, Any] = {"replicate": 0, "drift_model": "frame-rotation"}
+#: ``commanded_stall_s`` (added December 2026) is unknown (NaN) in older files.
+ADDED_COLUMNS: dict[str, Any] = {"replicate": 0, "drift_model": "frame-rotation", "commanded_stall_s": math.nan}
 
 _INT_COLUMNS = {"operator", "seed", "replicate", "order", "collisions", "robot_at_fault_collisions", "fallback_count"}
 _STR_COLUMNS = {"study", "scenario", "condition", "controller", "drift_model", "error", "path_file"}

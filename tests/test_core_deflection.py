@@ -1,0 +1,143 @@
+"""ObstacleDeflection: a blocked forward command turns toward the nearest free heading."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from bsc_qp import BlendedQPController, ConfigurationError, ConstantAlpha, DifferentialDrive, Pose2D, Twist
+from bsc_qp.deflection import ObstacleDeflection, free_distances
+
+DT = 0.05
+
+
+def wall(y: float, x0: float = -3.0, x1: float = 6.0, step: float = 0.02) -> np.ndarray:
+    """Points of a straight wall y = const in the world frame."""
+    xs = np.arange(x0, x1, step)
+    return np.column_stack([xs, np.full_like(xs, y)])
+
+
+def to_robot(points: np.ndarray, pose: Pose2D) -> np.ndarray:
+    c, s = math.cos(pose.theta), math.sin(pose.theta)
+    d = points - np.array([pose.x, pose.y])
+    return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
+
+
+def brute_free(points: np.ndarray, phi: float, r: float, cap: float) -> float:
+    """March the disc along the heading in 1 mm steps until it touches a point ahead of its centre."""
+    u = np.array([math.cos(phi), math.sin(phi)])
+    for s in np.arange(0.0, cap, 1e-3):
+        c = s * u
+        ahead = (points - c) @ u > 0.0
+        if np.any(ahead & (np.hypot(*(points - c).T) < r)):
+            return float(s)
+    return cap
+
+
+def test_free_distances_match_a_brute_force_march() -> None:
+    rng = np.random.default_rng(7)
+    pts = rng.uniform(-2.0, 2.0, size=(60, 2))
+    pts = pts[np.hypot(*pts.T) > 0.45]
+    headings = np.linspace(-math.pi / 2, math.pi / 2, 9)
+    fast = free_distances(pts, headings, 0.38, 1.5)
+    for phi, f in zip(headings, fast, strict=True):
+        assert f == pytest.approx(brute_free(pts, phi, 0.38, 1.5), abs=2e-3)
+    assert np.all(free_distances(np.zeros((0, 2)), headings, 0.38, 1.5) == 1.5)
+
+
+def test_a_command_into_a_wall_is_turned_along_it_and_a_free_one_is_not() -> None:
+    d = ObstacleDeflection()
+    # robot 0.12 m below a wall (footprint edge to wall), heading 0.5 rad toward it
+    pose = Pose2D(0.0, 0.0, 0.5)
+    pts = to_robot(wall(0.45), pose)
+    ref = Twist(0.5, 0.0)
+    out, rep = d.shape(ref, pts, 0.33, 2.0)
+    assert rep["active"] and rep["free_m"] < rep["needed_m"]
+    assert out.w < -0.3 and out.v == ref.v  # turned right, away from the wall; speed left to the barrier
+    assert d.side == -1
+    # the same command with the wall far away is not touched
+    far = to_robot(wall(5.0), pose)
+    out2, rep2 = ObstacleDeflection().shape(ref, far, 0.33, 2.0)
+    assert out2 == ref and not rep2["active"]
+
+
+def test_slow_reversing_or_boxed_in_commands_pass_unchanged() -> None:
+    pose = Pose2D(0.0, 0.0, 0.5)
+    pts = to_robot(wall(0.45), pose)
+    for ref in (Twist(0.05, 0.0), Twist(0.0, 0.4), Twist(-0.3, 0.0)):
+        out, rep = ObstacleDeflection().shape(ref, pts, 0.33, 2.0)
+        assert out == ref and not rep["active"]
+    ring = 0.5 * np.column_stack([np.cos(np.linspace(0, 2 * math.pi, 200)), np.sin(np.linspace(0, 2 * math.pi, 200))])
+    out, rep = ObstacleDeflection().shape(Twist(0.5, 0.0), ring, 0.33, 2.0)
+    assert out == Twist(0.5, 0.0) and not rep["active"]
+
+
+def test_a_symmetric_obstacle_keeps_the_side_it_chose() -> None:
+    d = ObstacleDeflection()
+    post = np.column_stack([np.full(21, 0.6), np.linspace(-0.1, 0.1, 21)])  # a post dead ahead
+    sides = []
+    for jitter in (0.0, 0.02, -0.02, 0.03, -0.03, 0.0):
+        out, rep = d.shape(Twist(0.5, jitter), post, 0.33, 2.0)
+        assert rep["active"]
+        sides.append(math.copysign(1.0, out.w))
+    assert len(set(sides)) == 1
+
+
+def drive(controller: BlendedQPController, seconds: float, pose: Pose2D, wall_y: float) -> list[Pose2D]:
+    """Kinematic closed loop: operator and agent both ask 0.5 m/s straight ahead in the robot frame."""
+    robot = controller.robot
+    poses = [pose]
+    cmd = Twist(0.5, 0.0)
+    pts_world = wall(wall_y)
+    for _ in range(int(round(seconds / DT))):
+        res = controller.step(pose, cmd, cmd, None, to_robot(pts_world, pose), DT)
+        pose = robot.integrate(pose, res.command, DT)
+        poses.append(pose)
+    return poses
+
+
+def test_the_pressed_against_a_wall_standstill_is_gone() -> None:
+    """The traced pattern: a delayed operator drives into a wall at 0.35 rad and holds the stick; the
+    barrier parks the robot. With the deflection it turns along the wall and goes on, as safe."""
+    robot = DifferentialDrive.jackal()
+    wall_y = 0.33 + 0.10
+    start = Pose2D(0.0, 0.0, 0.35)
+    runs = {}
+    for name, defl in (("plain", None), ("deflected", ObstacleDeflection())):
+        qp = BlendedQPController(robot, alpha=ConstantAlpha(0.0), deflection=defl)
+        poses = drive(qp, 4.0, start, wall_y)
+        gaps = [wall_y - p.y - robot.radius for p in poses]
+        runs[name] = (poses[-1].x - start.x, min(gaps))
+    assert runs["plain"][0] < 0.3  # parked within a few cm of the wall
+    assert runs["deflected"][0] > 1.0  # drives on along the wall
+    assert runs["deflected"][1] > 0.0 and runs["plain"][1] > 0.0  # neither touches it
+
+
+def test_report_reset_and_build_qp_leave_state_alone() -> None:
+    robot = DifferentialDrive.jackal()
+    d = ObstacleDeflection()
+    qp = BlendedQPController(robot, alpha=ConstantAlpha(0.0), deflection=d)
+    pose = Pose2D(0.0, 0.0, 0.5)
+    pts = to_robot(wall(0.45), pose)
+    qp.build_qp(pose, Twist(0.5, 0.0), Twist(0.5, 0.0), None, pts, DT)
+    assert d.side == 0
+    res = qp.step(pose, Twist(0.5, 0.0), Twist(0.5, 0.0), None, pts, DT)
+    assert res.extras["deflection"]["active"] and res.reference.w < 0.0 and d.side == -1
+    qp.reset()
+    assert d.side == 0
+    assert "deflection" not in BlendedQPController(robot).step(pose, Twist(0.5, 0.0), Twist(0.5, 0.0), None, pts,
+                                                                DT).extras
+
+
+BAD = [({"n_headings": 8}, "n_headings"), ({"lookahead_s": 0.0}, "lookahead_s"),
+       ({"max_offset_rad": 4.0}, "max_offset_rad"), ({"margin_m": -1.0}, "margin_m")]
+
+
+@pytest.mark.parametrize(("kw", "name"), BAD)
+def test_bad_settings_name_the_value(kw: dict, name: str) -> None:
+    with pytest.raises(ConfigurationError, match=name):
+        ObstacleDeflection(**kw)
+    with pytest.raises(ConfigurationError, match="deflection"):
+        BlendedQPController(DifferentialDrive.jackal(), deflection="yes")  # type: ignore[arg-type]
