@@ -25,6 +25,7 @@ if TYPE_CHECKING:  # the public names; each is imported on first use (bsc_qp._la
     from .constraints import Constraint, FillReport, LinearConstraint
     from .context import TickContext
     from .controller import EMPTY_OBSTACLES, ControlResult, SharedController
+    from .deflection import ObstacleDeflection
     from .drift_estimator import DriftEstimatorConfig, HeadingDriftEstimator
     from .exceptions import BscQPError, ConfigurationError, InvalidInput, SolverFailure, TickFailure, UnknownBackend
     from .inputs import SAFE_DT_S, TickInputs, check_inputs
@@ -53,6 +54,7 @@ __all__ = [
     "OperatorCBFFilter",
     "DriftEstimatorConfig",
     "HeadingDriftEstimator",
+    "ObstacleDeflection",
     "AlphaContext",
     "AlphaLaw",
     "ConstantAlpha",
