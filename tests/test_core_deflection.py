@@ -141,3 +141,13 @@ def test_bad_settings_name_the_value(kw: dict, name: str) -> None:
         ObstacleDeflection(**kw)
     with pytest.raises(ConfigurationError, match="deflection"):
         BlendedQPController(DifferentialDrive.jackal(), deflection="yes")  # type: ignore[arg-type]
+
+
+def test_ros_parameters_turn_the_deflection_on() -> None:
+    from bsc_qp.ros.params import ParameterError, load_settings
+
+    _, off = load_settings({"alpha": {"law": "adaptive"}})
+    _, on = load_settings({"alpha": {"law": "adaptive"}, "deflection": {"enabled": True}})
+    assert off.deflection is None and isinstance(on.deflection, ObstacleDeflection)
+    with pytest.raises(ParameterError, match="deflection/enabled"):
+        load_settings({"deflection": {"enabled": "yes"}})

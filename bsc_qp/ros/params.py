@@ -64,6 +64,7 @@ DEFAULTS: dict[str, Any] = {
     "priority": "strict",
     "barrier": {"enabled": True, "safety_distance_m": 0.05, "decay_rate_per_s": 0.0, "max_points": 16,
                 "influence_m": 1.5},
+    "deflection": {"enabled": False},
     "backend": "daqp",
     "operator_timeout_s": 0.5,
     "autonomy_timeout_s": 0.5,
@@ -96,6 +97,8 @@ PARAMETER_DOCS: dict[str, str] = {
     "alpha": "`{law: enes_book, adaptive (Eq. 2 inside AdaptiveAlpha), obstacle_distance or constant, d0, delta0, "
              "difference (yaw or twist), literal_eq1, c0, alpha_min, value}`",
     "priority": "`strict` (lexicographic) or `weighted`",
+    "deflection": "`{enabled}`: turn a blocked forward command toward the nearest free heading "
+                  "(ObstacleDeflection; qp only; the simulator's `adaptive` recipe turns it on)",
     "barrier": "`{enabled, safety_distance_m, decay_rate_per_s (0 = default), max_points, influence_m}`",
     "backend": "QP backend: `daqp`, `osqp`, `casadi`, `qpsolvers:<name>`",
     "operator_timeout_s": "operator command older than this [s] (by arrival) is absent",
@@ -279,6 +282,7 @@ def _controller_params(chk: _Checker) -> dict[str, Any]:
     return {
         "controller": kind, "robot": preset, "robot_overrides": robot_over, "alpha": alpha,
         "priority": chk.text("priority", ("strict", "weighted")), "barrier": barrier,
+        "deflection": chk.flag("deflection/enabled"),
         "backend": chk.text("backend"),
         "operator_timeout_s": chk.number("operator_timeout_s", positive=True),
         "autonomy_timeout_s": chk.number("autonomy_timeout_s", positive=True),
@@ -318,8 +322,13 @@ def build_controller(spec: dict[str, Any]) -> SharedController:
             barrier = ObstacleBarrier(safety_distance_m=b["safety_distance_m"],
                                       decay_rate_per_s=b["decay_rate_per_s"] or None,
                                       max_points=int(b["max_points"]), influence_m=b["influence_m"])
+        deflection = None
+        if spec.get("deflection"):
+            from ..deflection import ObstacleDeflection
+
+            deflection = ObstacleDeflection(margin_m=b["safety_distance_m"])
         return BlendedQPController(robot, alpha=alpha, priority=spec["priority"], obstacle_barrier=barrier,
-                                   backend=spec["backend"], **common)
+                                   backend=spec["backend"], deflection=deflection, **common)
     if spec["controller"] == "linear-angular":
         return LinearBlendController(robot, alpha=alpha, variant="angular", **common)
     return LinearBlendController(robot, alpha=alpha, variant="task", **common)

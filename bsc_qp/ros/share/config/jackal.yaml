@@ -21,6 +21,7 @@ robot: {preset: jackal}
 alpha: {law: enes_book, d0: 15.0, delta0: 3.0, difference: yaw, literal_eq1: false}
 priority: strict
 barrier: {enabled: true, safety_distance_m: 0.05, decay_rate_per_s: 0.0, max_points: 16, influence_m: 1.5}
+deflection: {enabled: false}   # true with alpha/law adaptive: the simulator's recommended recipe
 backend: daqp
 operator_timeout_s: 0.5
 autonomy_timeout_s: 0.5
