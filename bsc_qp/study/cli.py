@@ -5,6 +5,7 @@ Examples::
     bsc-qp study validation --controllers qp,linear --jobs 2 --out results/validation
     bsc-qp study dynamic --operators 6 --seed 3 --out results/dynamic
     bsc-qp study validation --replicates 10 --jobs 2 --out results/validation_r10
+    bsc-qp study validation --executor dask://127.0.0.1:8786 --out results/validation   # on a cluster
     bsc-qp report results/validation        # rebuild report.md, summary.json, PNGs from files
 """
 
@@ -43,6 +44,13 @@ def _cmd_study(args: argparse.Namespace) -> int:
     if args.replicates < 1:
         print(f"error: --replicates must be >= 1, got {args.replicates}", file=sys.stderr)
         return 2
+    from .executors import ExecutorError, make_executor
+
+    try:
+        executor, _ = make_executor(args.executor, args.jobs)  # checks the name and that the engine is installed
+    except (ValueError, ExecutorError) as exc:
+        print(f"error: --executor: {exc}", file=sys.stderr)
+        return 2
     out = args.out or f"results/study_{args.study}"
     t0 = time.perf_counter()
     try:
@@ -58,13 +66,19 @@ def _cmd_study(args: argparse.Namespace) -> int:
             replicates=args.replicates,
             drift_model=args.drift_model,
             episode_fn=_bagging_episode(args),
+            executor=executor,
         )
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except ExecutorError as exc:
+        print(f"error: {exc}; finished runs are kept in {out}/runs.csv, rerun the command to resume", file=sys.stderr)
+        return 1
     except StudyTerminated as exc:
         print(f"terminated: finished runs are kept in {out}/runs.csv; rerun the command to resume", file=sys.stderr)
         return int(exc.code)
+    finally:
+        executor.close()
     print(
         f"{args.study}: {counts['done']} runs done ({counts['errors']} raised), {counts['skipped']} already in "
         f"{out}/runs.csv; report: {out}/report.md; wall time {time.perf_counter() - t0:.0f} s"
@@ -123,7 +137,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--operators", type=int, default=None, help="number of simulated operators (default 12 / 14)")
     p.add_argument("--seed", type=int, default=0, help="study seed (default 0)")
     p.add_argument("--out", default=None, help="output folder (default results/study_<study>)")
-    p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes of --executor local (default 1)")
+    p.add_argument("--executor", default="local", metavar="local|dask://HOST:PORT",
+                   help="where the runs execute: 'local' (this machine, --jobs processes; default) or an "
+                        "existing Dask scheduler, e.g. dask://127.0.0.1:8786 (needs pip install 'bsc-qp[cluster]'; "
+                        "see docs/cluster.md)")
     p.add_argument(
         "--replicates",
         type=int,

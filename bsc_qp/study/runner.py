@@ -13,38 +13,52 @@ driven until then. A run whose episode function *raised* is recorded with
 statistics leave such runs out of every pair (pairwise deletion) and the report
 counts them.
 
+Where runs execute. ``executor="local"`` (default): this process or a pool of
+``jobs`` worker processes; ``executor="dask://HOST:PORT"``: an existing Dask
+cluster, in chunks (:mod:`bsc_qp.study.executors`, ``docs/cluster.md``). Only this
+process writes the study folder, so the store and the resume rule are the same.
+
 Dead workers and signals. A worker process that dies (``os._exit``, a crash) costs
 only the run that killed it: the runs in flight with it are rerun on a rebuilt
 pool, one at a time, and only a run that is in flight at
-:data:`MAX_WORKER_KILLS` worker deaths is recorded as an error. SIGTERM stops the
-workers and raises :class:`StudyTerminated` (exit code 143) with every finished
-row kept; a rerun resumes.
+:data:`MAX_WORKER_KILLS` worker deaths is recorded as an error (on a Dask cluster:
+rescheduled by the scheduler; a chunk that keeps killing workers is split into
+single runs, and a single run that does is an error). SIGTERM stops the
+workers (on a cluster: cancels the study's pending chunks) and raises
+:class:`StudyTerminated` (exit code 143) with every finished row kept; a rerun resumes.
 """
 
 from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import json
 import math
-import multiprocessing
 import os
 import signal
 import sys
 import threading
 import time
 import traceback
-from collections import deque
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
 from .design import BSC_CONTROLLERS, RunSpec, make_disturbance, parse_controllers, plan_dynamic, plan_validation
+from .executors import MAX_WORKER_KILLS, Executor, ExecutorError, make_executor
 from .store import METRIC_KEYS, append_row, read_rows, row_key, save_path, write_json_atomic
 
-__all__ = ["EpisodeFn", "MAX_WORKER_KILLS", "StudyTerminated", "execute_runs", "run_one", "run_study", "STUDIES"]
+__all__ = [
+    "EpisodeFn",
+    "ExecutorError",
+    "MAX_WORKER_KILLS",
+    "StudyTerminated",
+    "execute_runs",
+    "run_one",
+    "run_study",
+    "STUDIES",
+]
 
 #: Signature of ``bsc_qp.sim.runner.run_episode`` (interface contract).
 EpisodeFn = Callable[..., Any]
@@ -158,11 +172,6 @@ def _record(out: Path, spec: RunSpec, row: dict[str, Any], path: dict[str, Any] 
     append_row(out / CSV_NAME, row)
 
 
-def _mp_context() -> multiprocessing.context.BaseContext:
-    methods = multiprocessing.get_all_start_methods()
-    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
-
-
 class StudyTerminated(SystemExit):
     """Raised in the main process when it receives SIGTERM during :func:`execute_runs`.
 
@@ -235,44 +244,81 @@ def execute_runs(
     retry_errors: bool = False,
     save_paths: bool = True,
     desc: str = "runs",
+    executor: str | Executor = "local",
 ) -> dict[str, int]:
     """Execute the runs not yet in ``out_dir/runs.csv``, appending each as it finishes.
+
+    Where. ``executor="local"`` (default) runs them on this machine: in this process for
+    ``jobs == 1``, else in a pool of ``jobs`` worker processes. ``executor="dask://HOST:PORT"``
+    sends them, in chunks, to an existing Dask scheduler (``pip install 'bsc-qp[cluster]'``;
+    :class:`bsc_qp.study.executors.DaskExecutor`, ``docs/cluster.md``); ``jobs`` is then unused
+    (the cluster's workers decide). Rows are the same either way for the same specs, except the
+    wall-clock column ``wall_s``. An :class:`~bsc_qp.study.executors.Executor` instance is used as
+    given (and not closed). With nothing left to do, no executor is started.
 
     Worker deaths. With ``jobs > 1`` a worker process that dies (``os._exit``, a segfault,
     the OOM killer) breaks the whole process pool, and every run in flight fails with it. Those
     runs are not recorded: the pool is rebuilt and they are rerun one at a time, so the run that
     kills a worker is identified; it is recorded as an error once it has been in flight at
     :data:`MAX_WORKER_KILLS` worker deaths. The other runs carry on. With ``jobs == 1`` episodes
-    run in this process, so a hard exit ends the study (finished runs are kept).
+    run in this process, so a hard exit ends the study (finished runs are kept). On a Dask cluster
+    the scheduler reschedules a dead worker's chunk; a chunk that keeps killing workers is split
+    into single runs, and a single run that does is recorded as an error.
 
     SIGTERM. While this function runs, SIGTERM shuts the pool down (pending runs cancelled),
     terminates the worker processes and raises :class:`StudyTerminated` (exit code 143); rows
     already written stay (a row being written is finished first). The previous handler is
-    restored afterwards.
+    restored afterwards. On a Dask cluster the study's pending chunks are cancelled; the
+    cluster's own processes keep running.
 
     Args:
         specs: Runs to do.
         out_dir: Study folder (created).
         episode_fn: ``run_episode``-compatible function; default the simulator's. With
-            ``jobs > 1`` it must be picklable (a module-level function).
+            ``jobs > 1`` it must be picklable (a module-level function); on a cluster the workers
+            must be able to import it.
         jobs: Worker processes (``forkserver``/``spawn`` context; each imports the simulator).
             1 = run in this process.
         progress: Show a tqdm progress bar on stderr.
         retry_errors: Also redo runs recorded with an error (the new row replaces the old).
         save_paths: Save each run's path under ``out_dir/runs/`` (needed for trajectory plots).
         desc: Label of the progress bar.
+        executor: ``"local"``, ``"dask://HOST:PORT"`` or an ``Executor``.
 
     Returns:
         Counts: ``planned``, ``skipped`` (already in the CSV), ``done``, ``errors`` (among done).
 
     Raises:
         StudyTerminated: On SIGTERM.
+        ValueError: A bad ``executor`` name (checked before anything is read or run).
+        ExecutorError: The cluster extra is missing, the scheduler cannot be reached or was lost
+            (finished rows are kept; a rerun resumes).
     """
-    out = Path(out_dir)
+    engine, owned = make_executor(executor, jobs)
+    try:
+        return _execute(specs, Path(out_dir), engine, episode_fn, progress, retry_errors, save_paths, desc)
+    finally:
+        if owned:
+            engine.close()
+
+
+def _execute(
+    specs: Sequence[RunSpec],
+    out: Path,
+    engine: Executor,
+    episode_fn: EpisodeFn | None,
+    progress: bool,
+    retry_errors: bool,
+    save_paths: bool,
+    desc: str,
+) -> dict[str, int]:
     out.mkdir(parents=True, exist_ok=True)
     existing = {row_key(r): r for r in read_rows(out / CSV_NAME)}
     todo = [s for s in specs if s.key not in existing or (retry_errors and existing[s.key]["error"])]
     counts = {"planned": len(specs), "skipped": len(specs) - len(todo), "done": 0, "errors": 0}
+    if not todo:
+        return counts
+    engine.start()  # e.g. connect to the scheduler: its errors come before the progress bar
     bar = None
     if progress:
         from tqdm import tqdm
@@ -290,114 +336,15 @@ def execute_runs(
                 bar.update(1)
                 bar.set_postfix(errors=counts["errors"])
 
+        def fail(spec: RunSpec, message: str) -> None:
+            finish(spec, _worker_crash_row(spec, message), None)
+
         try:
-            if jobs <= 1 or len(todo) <= 1:
-                for spec in todo:
-                    finish(*_worker(spec, episode_fn))
-            else:
-                _run_parallel(todo, episode_fn, jobs, finish)
+            engine.run(todo, functools.partial(_worker, episode_fn=episode_fn), finish, fail)
         finally:
             if bar is not None:
                 bar.close()
     return counts
-
-
-#: A run in flight at this many worker-process deaths is recorded as an error (the second
-#: time it runs alone, so it is certainly the one that kills its worker).
-MAX_WORKER_KILLS: int = 2
-
-
-def _new_pool(jobs: int) -> ProcessPoolExecutor:
-    return ProcessPoolExecutor(max_workers=jobs, mp_context=_mp_context(), initializer=_ignore_sigint)
-
-
-def _ignore_sigint() -> None:
-    """Workers leave Ctrl-C to the main process, which stops them (no traceback from every worker)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _kill_pool(pool: ProcessPoolExecutor) -> None:
-    """Cancel pending work and terminate the worker processes now (not after their current run)."""
-    procs = list((getattr(pool, "_processes", None) or {}).values())  # private, but the only handle
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in procs:
-        with contextlib.suppress(Exception):
-            if proc.is_alive():
-                proc.terminate()
-    for proc in procs:
-        with contextlib.suppress(Exception):
-            proc.join(timeout=5.0)
-
-
-def _run_parallel(
-    todo: Sequence[RunSpec],
-    episode_fn: EpisodeFn | None,
-    jobs: int,
-    finish: Callable[[RunSpec, dict[str, Any], dict[str, Any] | None], None],
-) -> None:
-    queue: deque[RunSpec] = deque(todo)
-    suspects: deque[RunSpec] = deque()  # in flight when a worker died: rerun one at a time
-    strikes: dict[tuple, int] = {}
-    pending: dict[Future, RunSpec] = {}
-    lost: list[RunSpec] = []  # in flight in the pool that just broke
-    pool = _new_pool(jobs)
-
-    def submit(spec: RunSpec) -> None:
-        try:
-            pending[pool.submit(_worker, spec, episode_fn)] = spec
-        except BrokenProcessPool:
-            lost.append(spec)
-
-    def collect(fut: Future, spec: RunSpec) -> None:
-        try:
-            _, row, path = fut.result()
-        except BrokenProcessPool:
-            lost.append(spec)
-            return
-        except Exception as exc:  # noqa: BLE001 - e.g. the result could not be pickled
-            row, path = _worker_crash_row(spec, f"worker failed: {type(exc).__name__}: {exc}"), None
-        finish(spec, row, path)
-
-    try:
-        while queue or suspects or pending:
-            if not pending and suspects:
-                submit(suspects.popleft())  # alone in the pool
-            elif not suspects:
-                # Keep a bounded number of tasks in flight so an interrupt cancels little work.
-                while queue and len(pending) < 2 * jobs and not lost:
-                    submit(queue.popleft())
-            if pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    collect(fut, pending.pop(fut))
-            if lost:
-                # A worker died: the pool is broken and every future still pending fails with it;
-                # keep the results that made it back, rerun the rest on a new pool.
-                wait(pending, timeout=60.0)
-                for fut, spec in list(pending.items()):
-                    if fut.done():
-                        collect(fut, spec)
-                    else:
-                        lost.append(spec)
-                pending.clear()
-                _kill_pool(pool)
-                for spec in lost:
-                    strikes[spec.key] = strikes.get(spec.key, 0) + 1
-                    if strikes[spec.key] >= MAX_WORKER_KILLS:
-                        msg = f"worker process died {strikes[spec.key]} times running this run (BrokenProcessPool)"
-                        finish(spec, _worker_crash_row(spec, msg), None)
-                    else:
-                        suspects.append(spec)
-                print(
-                    f"warning: a worker process died; {len(suspects)} run(s) in flight are rerun one at a time",
-                    file=sys.stderr,
-                )
-                lost.clear()
-                pool = _new_pool(jobs)
-    except BaseException:
-        _kill_pool(pool)
-        raise
-    pool.shutdown(wait=True)
 
 
 def _worker_crash_row(spec: RunSpec, error: str) -> dict[str, Any]:
@@ -428,6 +375,7 @@ def run_study(
     jobs: int = 1,
     progress: bool = False,
     episode_fn: EpisodeFn | None = None,
+    executor: str | Executor = "local",
     operators_fn: Callable[[int, int], Sequence[Any]] | None = None,
     retry_errors: bool = False,
     report: bool = True,
@@ -445,6 +393,8 @@ def run_study(
         jobs: Worker processes.
         progress: tqdm progress bar on stderr.
         episode_fn: ``run_episode`` replacement (tests); default the simulator's.
+        executor: Where the runs execute: ``"local"`` (``jobs`` processes) or ``"dask://HOST:PORT"``
+            (:func:`execute_runs`).
         operators_fn: ``sample_operators`` replacement (tests); default the simulator's.
         retry_errors: Redo runs that were recorded with an error.
         report: Write ``summary.json``, ``report.md`` and the figures afterwards.
@@ -461,6 +411,30 @@ def run_study(
             the pairing, and the resume key would take one for the other).
     """
     controllers = parse_controllers(controllers)
+    engine, owned = make_executor(executor, jobs)  # a bad name fails before any file is written
+    try:
+        return _run_study(study, Path(out_dir), engine, controllers, n_operators, seed, progress, episode_fn,
+                          operators_fn, retry_errors, report, replicates, drift_model)
+    finally:
+        if owned:
+            engine.close()
+
+
+def _run_study(
+    study: str,
+    out: Path,
+    engine: Executor,
+    controllers: Sequence[str],
+    n_operators: int | None,
+    seed: int,
+    progress: bool,
+    episode_fn: EpisodeFn | None,
+    operators_fn: Callable[[int, int], Sequence[Any]] | None,
+    retry_errors: bool,
+    report: bool,
+    replicates: int,
+    drift_model: str | None,
+) -> dict[str, int]:
     kw: dict[str, Any] = {"replicates": replicates, "drift_model": drift_model}
     if study == "validation":
         specs = plan_validation(controllers, n_operators or 12, seed, operators_fn, **kw)
@@ -468,7 +442,6 @@ def run_study(
         specs = plan_dynamic(controllers, n_operators or 14, seed, operators_fn, **kw)
     else:
         raise ValueError(f"unknown study {study!r}; choose from {list(STUDIES)}")
-    out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     planned = {(s.replicate, s.operator, s.condition.name): s.seed for s in specs}
     existing = read_rows(out / CSV_NAME)
@@ -500,7 +473,7 @@ def run_study(
     n_reps = len({s.replicate for s in specs})
     desc = f"{study} runs" + (f" ({n_reps} replicates)" if n_reps > 1 else "")
     counts = execute_runs(
-        specs, out, episode_fn=episode_fn, jobs=jobs, progress=progress, retry_errors=retry_errors, desc=desc
+        specs, out, episode_fn=episode_fn, progress=progress, retry_errors=retry_errors, desc=desc, executor=engine
     )
     if report:
         from .report import write_report

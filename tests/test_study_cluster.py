@@ -1,0 +1,325 @@
+"""Study runs on a real Dask cluster on 127.0.0.1: a scheduler and 2 workers as separate processes.
+
+Rows through the cluster equal the rows of a local run (all columns but the wall-clock ``wall_s``),
+a killed worker costs no run, a run that kills its worker every time is recorded as an error, SIGTERM
+keeps the finished rows and a rerun resumes. Skipped only when the cluster extra is missing
+(``BSC_QP_REQUIRE_CLUSTER=1``, set by CI, turns that skip into a failure). Every cluster process is
+torn down at the end, and SIGALRM stops a test that hangs on the cluster.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import test_study_fakes as fakes
+
+from bsc_qp.study.design import plan_validation
+from bsc_qp.study.executors import (
+    DaskExecutor,
+    ExecutorError,
+    LocalExecutor,
+    chunk_size,
+    make_executor,
+    parse_executor,
+)
+from bsc_qp.study.runner import StudyTerminated, execute_runs, run_study
+from bsc_qp.study.store import load_path, read_rows, row_key
+
+if os.environ.get("BSC_QP_REQUIRE_CLUSTER") == "1":
+    import distributed  # noqa: F401 - CI installs the extra: fail loudly if it did not
+else:
+    distributed = pytest.importorskip("distributed", reason="cluster extra not installed (pip install -e '.[cluster]')")
+
+TESTS = Path(__file__).resolve().parent
+KW = {"controllers": ("qp", "linear"), "n_operators": 2, "seed": 5, "operators_fn": fakes.fake_operators}
+HANG_S = 90  # a test that waits longer on the cluster is stopped (SIGALRM)
+
+
+# ------------------------------------------------------------------------------------------ cluster
+
+
+class Cluster:
+    """``dask scheduler`` and ``dask worker`` processes (each its own session, killed as a group)."""
+
+    def __init__(self, tmp: Path, n_workers: int = 2, allowed_failures: int = 1) -> None:
+        self.tmp = tmp
+        tmp.mkdir(parents=True, exist_ok=True)
+        self.env = dict(os.environ)
+        self.env["PYTHONPATH"] = os.pathsep.join([str(TESTS), self.env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+        # one worker death is forgiven, the second makes a chunk KilledWorker (default 3: slow to test)
+        self.env["DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES"] = str(allowed_failures)
+        self.env["PYTHONHASHSEED"] = "0"
+        self.file = tmp / "scheduler.json"
+        self.scheduler = self._spawn(
+            "dask_scheduler", "--host", "127.0.0.1", "--port", "0", "--dashboard-address", ":0",
+            "--scheduler-file", str(self.file), name="scheduler",
+        )
+        deadline = time.monotonic() + 60
+        while not self.file.exists():
+            if time.monotonic() > deadline or self.scheduler.poll() is not None:
+                raise RuntimeError(f"dask scheduler did not start: {(tmp / 'scheduler.log').read_text()[-2000:]}")
+            time.sleep(0.1)
+        time.sleep(0.2)  # the file is written whole, but give it a moment
+        self.address = json.loads(self.file.read_text())["address"]
+        self.workers = [self.add_worker(i) for i in range(n_workers)]
+        with distributed.Client(self.address, timeout=30) as client:
+            client.wait_for_workers(n_workers, timeout=60)
+
+    def _spawn(self, module: str, *args: str, name: str) -> subprocess.Popen:
+        log = open(self.tmp / f"{name}.log", "wb")  # noqa: SIM115 - closed with the process
+        return subprocess.Popen(
+            [sys.executable, "-m", f"distributed.cli.{module}", *args],
+            stdout=log, stderr=subprocess.STDOUT, env=self.env, start_new_session=True, cwd=self.tmp,
+        )
+
+    def add_worker(self, i: int) -> subprocess.Popen:
+        return self._spawn(
+            "dask_worker", "--scheduler-file", str(self.file), "--nthreads", "1", "--nworkers", "1",
+            "--host", "127.0.0.1", "--no-dashboard", "--death-timeout", "30", "--name", f"w{i}", name=f"worker{i}",
+        )
+
+    def kill_worker(self, i: int) -> None:
+        """SIGKILL worker ``i``'s whole process group (its nanny and its worker process): a machine that dies."""
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(self.workers[i].pid, signal.SIGKILL)
+
+    def close(self) -> None:
+        procs = [*self.workers, self.scheduler]
+        for p in procs:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(p.pid, signal.SIGTERM)
+        for p in procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(p.pid, signal.SIGKILL)
+                p.wait(timeout=10)
+
+
+@contextlib.contextmanager
+def _hang_guard(seconds: int = HANG_S) -> Iterator[None]:
+    def _alarm(signum: int, frame: Any) -> None:
+        raise TimeoutError(f"cluster test still running after {seconds} s")
+
+    previous = signal.signal(signal.SIGALRM, _alarm)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Cluster]:
+    with _hang_guard():
+        c = Cluster(tmp_path_factory.mktemp("dask"))
+    try:
+        yield c
+    finally:
+        c.close()
+
+
+@pytest.fixture(autouse=True)
+def _no_hang() -> Iterator[None]:
+    with _hang_guard():
+        yield
+
+
+# ------------------------------------------------------------------------------------------ helpers
+
+
+class Sleepy:
+    """``fake_episode`` after ``sleep_s`` of wall time (the cluster has something to be killed in)."""
+
+    def __init__(self, sleep_s: float) -> None:
+        self.sleep_s = sleep_s
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        time.sleep(self.sleep_s)
+        return fakes.fake_episode(*args, **kwargs)
+
+
+def _norm(value: Any) -> Any:
+    return None if isinstance(value, float) and math.isnan(value) else value
+
+
+def _rows(folder: Path) -> dict[tuple, dict[str, Any]]:
+    """Rows by resume key, without the wall-clock column (the only timing-dependent one)."""
+    rows = read_rows(folder / "runs.csv")
+    out = {row_key(r): {k: _norm(v) for k, v in r.items() if k != "wall_s"} for r in rows}
+    assert len(out) == len(rows), "a run was written twice"
+    return out
+
+
+def _assert_same_runs(a: Path, b: Path) -> None:
+    ra, rb = _rows(a), _rows(b)
+    assert ra.keys() == rb.keys()
+    for key in ra:
+        assert ra[key] == rb[key], key
+        if ra[key]["path_file"]:
+            pa, pb = load_path(a / ra[key]["path_file"]), load_path(b / rb[key]["path_file"])
+            assert pa is not None and pb is not None
+            for name in ("t", "x", "y"):
+                np.testing.assert_array_equal(pa[name], pb[name])
+
+
+def _when_rows(folder: Path, n: int, action: Any) -> threading.Thread:
+    """Call ``action()`` from a thread as soon as ``folder/runs.csv`` holds ``n`` rows."""
+
+    def watch() -> None:
+        csv = folder / "runs.csv"
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if csv.exists() and csv.read_text().count("\n") - 1 >= n:
+                action()
+                return
+            time.sleep(0.01)
+
+    t = threading.Thread(target=watch, daemon=True)
+    t.start()
+    return t
+
+
+# ------------------------------------------------------------------------------------------ no cluster needed
+
+
+def test_executor_names_are_checked():
+    assert parse_executor("local") == "local"
+    assert parse_executor("dask://127.0.0.1:8786") == "tcp://127.0.0.1:8786"
+    assert parse_executor("tcp://node7:8786") == "tcp://node7:8786"
+    for bad, words in (("ray://h:10001", "Ray is not supported"), ("dask://h", "HOST:PORT"),
+                       ("dask://h:0", "port '0'"), ("dask://h:x", "port 'x'"), ("slurm://h:1", "'slurm'"),
+                       ("locall", "'locall'")):
+        with pytest.raises(ValueError, match=words):
+            parse_executor(bad)
+    assert isinstance(make_executor("local", 2)[0], LocalExecutor)
+
+
+def test_cli_rejects_a_bad_executor_naming_it(capsys):
+    from bsc_qp.study.cli import main as study_cli
+
+    assert study_cli(["study", "validation", "--executor", "dask://nohost"]) == 2
+    assert "dask://nohost" in capsys.readouterr().err
+
+
+def test_missing_extra_is_a_clear_error(monkeypatch, tmp_path, capsys):
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed -> ImportError
+    with pytest.raises(ExecutorError, match=r"bsc-qp\[cluster\]"):
+        make_executor("dask://127.0.0.1:8786")
+    from bsc_qp.study.cli import main as study_cli
+
+    assert study_cli(["study", "validation", "--executor", "dask://127.0.0.1:8786", "--out", str(tmp_path)]) == 2
+    assert "bsc-qp[cluster]" in capsys.readouterr().err
+    assert not (tmp_path / "runs.csv").exists()
+
+
+def test_unreachable_scheduler_is_named(tmp_path):
+    specs = plan_validation(("qp",), 1, 0, fakes.fake_operators)
+    ex = DaskExecutor("dask://127.0.0.1:9", connect_timeout_s=1.0)
+    with pytest.raises(ExecutorError, match=r"tcp://127\.0\.0\.1:9"):
+        execute_runs(specs, tmp_path, episode_fn=fakes.fake_episode, executor=ex)
+    assert not (tmp_path / "runs.csv").exists()
+
+
+def test_chunk_size_follows_episode_time_and_workers():
+    assert chunk_size(0.1, 1000, 2, target_chunk_s=2.0) == 20  # 20 x 0.1 s = one 2 s chunk
+    assert chunk_size(5.0, 1000, 2, target_chunk_s=2.0) == 1  # a long run is its own chunk
+    assert chunk_size(0.1, 40, 2, target_chunk_s=2.0, chunks_per_worker=4) == 5  # tail: 4 chunks per worker
+    assert chunk_size(0.1, 3, 8) == 1
+    assert chunk_size(float("nan"), 100, 2) == 1
+
+
+# ------------------------------------------------------------------------------------------ on the cluster
+
+
+def test_study_on_the_cluster_equals_local(cluster, tmp_path):
+    local, remote = tmp_path / "local", tmp_path / "cluster"
+    run_study("validation", local, episode_fn=fakes.fake_episode, report=False, **KW)
+    with DaskExecutor(cluster.address) as ex:
+        counts = run_study("validation", remote, episode_fn=fakes.fake_episode, report=False, executor=ex,
+                           progress=True, **KW)
+        assert ex.stats["chunks"] < counts["done"]  # runs went out in chunks, not one task each
+    assert counts == {"planned": 30, "skipped": 0, "done": 30, "errors": 0}
+    _assert_same_runs(local, remote)
+    # a rerun into the finished folder resumes: nothing left, the cluster is not even contacted
+    again = execute_runs(plan_validation(KW["controllers"], 2, 5, fakes.fake_operators), remote,
+                         episode_fn=fakes.fake_episode, executor="dask://127.0.0.1:9")
+    assert again["skipped"] == 30 and again["done"] == 0
+
+
+def test_real_simulator_episodes_on_the_cluster_equal_local(cluster, tmp_path):
+    pytest.importorskip("pymunk")
+    specs = plan_validation(("qp",), 1, 11)[:2]  # real simulated operator, real doorway episodes
+    local, remote = tmp_path / "local", tmp_path / "cluster"
+    execute_runs(specs, local)
+    counts = execute_runs(specs, remote, executor=f"dask://{cluster.address.removeprefix('tcp://')}")
+    assert counts["done"] == 2 and counts["errors"] == 0
+    rows = _rows(remote)
+    assert all(r["time_s"] > 1.0 and r["path_file"] for r in rows.values())
+    _assert_same_runs(local, remote)
+
+
+def test_a_run_that_kills_its_worker_every_time_is_an_error_and_the_rest_complete(cluster, tmp_path):
+    specs = plan_validation(("qp",), 2, 7, fakes.fake_operators)
+    bad = next(s for s in specs if s.controller == "qp")
+    remote, local = tmp_path / "cluster", tmp_path / "local"
+    counts = execute_runs(specs, remote, episode_fn=fakes.ExitForSeed(bad.seed, "qp", sleep_s=0.02),
+                          executor=cluster.address)
+    assert counts["done"] == len(specs) and counts["errors"] == 1
+    rows = _rows(remote)
+    assert "KilledWorker" in rows[bad.key]["error"] and rows[bad.key]["success"] is False
+    execute_runs([s for s in specs if s.key != bad.key], local, episode_fn=fakes.fake_episode)
+    del rows[bad.key]
+    assert rows == _rows(local)  # every other run finished, with the local numbers
+
+
+def test_sigterm_keeps_finished_rows_and_a_rerun_resumes(cluster, tmp_path):
+    remote, local = tmp_path / "cluster", tmp_path / "local"
+    specs = plan_validation(KW["controllers"], 2, 5, fakes.fake_operators)
+    _when_rows(remote, 4, lambda: os.kill(os.getpid(), signal.SIGTERM))
+    with pytest.raises(StudyTerminated) as info:
+        execute_runs(specs, remote, episode_fn=Sleepy(0.05), executor=cluster.address)
+    assert info.value.code == 143
+    kept = len(read_rows(remote / "runs.csv"))
+    assert 4 <= kept < len(specs)
+    counts = execute_runs(specs, remote, episode_fn=Sleepy(0.0), executor=cluster.address)
+    assert counts["skipped"] == kept and counts["done"] == len(specs) - kept
+    execute_runs(specs, local, episode_fn=fakes.fake_episode)
+    _assert_same_runs(local, remote)
+
+
+def test_killing_a_worker_mid_study_loses_no_run(tmp_path):
+    """Own cluster: one worker (nanny and process) is SIGKILLed mid-study; the other finishes every run."""
+    c = Cluster(tmp_path / "dask")
+    try:
+        remote, local = tmp_path / "cluster", tmp_path / "local"
+        specs = plan_validation(KW["controllers"], 2, 5, fakes.fake_operators)
+        seen: dict[str, int] = {}
+
+        def kill() -> None:
+            seen["rows_at_kill"] = len(read_rows(remote / "runs.csv"))
+            c.kill_worker(0)
+
+        _when_rows(remote, 3, kill)
+        counts = execute_runs(specs, remote, episode_fn=Sleepy(0.1), executor=c.address)
+        assert seen["rows_at_kill"] < len(specs)  # the kill came mid-study
+        assert counts == {"planned": 30, "skipped": 0, "done": 30, "errors": 0}
+        execute_runs(specs, local, episode_fn=fakes.fake_episode)
+        _assert_same_runs(local, remote)
+    finally:
+        c.close()
