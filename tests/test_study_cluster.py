@@ -10,11 +10,9 @@ torn down at the end, and SIGALRM stops a test that hangs on the cluster.
 from __future__ import annotations
 
 import contextlib
-import json
 import math
 import os
 import signal
-import subprocess
 import sys
 import threading
 import time
@@ -30,6 +28,7 @@ from bsc_qp.study.design import plan_validation
 from bsc_qp.study.executors import (
     DaskExecutor,
     ExecutorError,
+    LocalDaskCluster,
     LocalExecutor,
     chunk_size,
     make_executor,
@@ -51,63 +50,12 @@ HANG_S = 90  # a test that waits longer on the cluster is stopped (SIGALRM)
 # ------------------------------------------------------------------------------------------ cluster
 
 
-class Cluster:
-    """``dask scheduler`` and ``dask worker`` processes (each its own session, killed as a group)."""
-
-    def __init__(self, tmp: Path, n_workers: int = 2, allowed_failures: int = 1) -> None:
-        self.tmp = tmp
-        tmp.mkdir(parents=True, exist_ok=True)
-        self.env = dict(os.environ)
-        self.env["PYTHONPATH"] = os.pathsep.join([str(TESTS), self.env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-        # one worker death is forgiven, the second makes a chunk KilledWorker (default 3: slow to test)
-        self.env["DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES"] = str(allowed_failures)
-        self.env["PYTHONHASHSEED"] = "0"
-        self.file = tmp / "scheduler.json"
-        self.scheduler = self._spawn(
-            "dask_scheduler", "--host", "127.0.0.1", "--port", "0", "--dashboard-address", ":0",
-            "--scheduler-file", str(self.file), name="scheduler",
-        )
-        deadline = time.monotonic() + 60
-        while not self.file.exists():
-            if time.monotonic() > deadline or self.scheduler.poll() is not None:
-                raise RuntimeError(f"dask scheduler did not start: {(tmp / 'scheduler.log').read_text()[-2000:]}")
-            time.sleep(0.1)
-        time.sleep(0.2)  # the file is written whole, but give it a moment
-        self.address = json.loads(self.file.read_text())["address"]
-        self.workers = [self.add_worker(i) for i in range(n_workers)]
-        with distributed.Client(self.address, timeout=30) as client:
-            client.wait_for_workers(n_workers, timeout=60)
-
-    def _spawn(self, module: str, *args: str, name: str) -> subprocess.Popen:
-        log = open(self.tmp / f"{name}.log", "wb")  # noqa: SIM115 - closed with the process
-        return subprocess.Popen(
-            [sys.executable, "-m", f"distributed.cli.{module}", *args],
-            stdout=log, stderr=subprocess.STDOUT, env=self.env, start_new_session=True, cwd=self.tmp,
-        )
-
-    def add_worker(self, i: int) -> subprocess.Popen:
-        return self._spawn(
-            "dask_worker", "--scheduler-file", str(self.file), "--nthreads", "1", "--nworkers", "1",
-            "--host", "127.0.0.1", "--no-dashboard", "--death-timeout", "30", "--name", f"w{i}", name=f"worker{i}",
-        )
-
-    def kill_worker(self, i: int) -> None:
-        """SIGKILL worker ``i``'s whole process group (its nanny and its worker process): a machine that dies."""
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(self.workers[i].pid, signal.SIGKILL)
-
-    def close(self) -> None:
-        procs = [*self.workers, self.scheduler]
-        for p in procs:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(p.pid, signal.SIGTERM)
-        for p in procs:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(p.pid, signal.SIGKILL)
-                p.wait(timeout=10)
+def _cluster(folder: Path) -> LocalDaskCluster:
+    """Scheduler + 2 workers; the workers find the fake episodes here; one worker death is forgiven, the
+    second makes a chunk ``KilledWorker`` (the default 3 makes the worker-killing test slow)."""
+    pythonpath = os.pathsep.join(p for p in (str(TESTS), os.environ.get("PYTHONPATH", "")) if p)
+    env = {"PYTHONPATH": pythonpath, "DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "1"}
+    return LocalDaskCluster(folder, 2, env=env)
 
 
 @contextlib.contextmanager
@@ -125,9 +73,9 @@ def _hang_guard(seconds: int = HANG_S) -> Iterator[None]:
 
 
 @pytest.fixture(scope="module")
-def cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Cluster]:
+def cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LocalDaskCluster]:
     with _hang_guard():
-        c = Cluster(tmp_path_factory.mktemp("dask"))
+        c = _cluster(tmp_path_factory.mktemp("dask"))
     try:
         yield c
     finally:
@@ -305,7 +253,7 @@ def test_sigterm_keeps_finished_rows_and_a_rerun_resumes(cluster, tmp_path):
 
 def test_killing_a_worker_mid_study_loses_no_run(tmp_path):
     """Own cluster: one worker (nanny and process) is SIGKILLed mid-study; the other finishes every run."""
-    c = Cluster(tmp_path / "dask")
+    c = _cluster(tmp_path / "dask")
     try:
         remote, local = tmp_path / "cluster", tmp_path / "local"
         specs = plan_validation(KW["controllers"], 2, 5, fakes.fake_operators)

@@ -24,12 +24,16 @@ import abc
 import concurrent.futures
 import contextlib
 import hashlib
+import json
 import math
 import multiprocessing
+import os
 import signal
 import statistics
+import subprocess
 import sys
 import threading
+import time
 import uuid
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -48,6 +52,7 @@ __all__ = [
     "ExecutorError",
     "FailFn",
     "FinishFn",
+    "LocalDaskCluster",
     "LocalExecutor",
     "MAX_WORKER_KILLS",
     "WorkFn",
@@ -466,6 +471,112 @@ class DaskExecutor(Executor):
             with contextlib.suppress(Exception):
                 self._client.close()
             self._client = None
+
+
+class LocalDaskCluster:
+    """A Dask scheduler and ``n_workers`` workers on 127.0.0.1, each its own process group.
+
+    What ``dask scheduler`` and ``dask worker`` (the commands of the cluster extra) start on a real
+    cluster, here on one machine: for the tests, ``benchmarks/bench_cluster.py`` and trying the cluster
+    path without one. Each worker is a nanny plus a worker process with one thread (a nanny restarts a
+    worker process that dies). Use as a context manager; :meth:`close` kills every process.
+
+    Args:
+        folder: Where the scheduler file and the processes' logs go (created).
+        n_workers: Worker processes (>= 1).
+        env: Extra environment of every process (e.g. ``PYTHONPATH`` so the workers find a test's
+            episode function, or ``DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES``).
+        start_timeout_s: How long the scheduler and the workers may take to come up [s].
+
+    Raises:
+        ExecutorError: The extra is missing, or the cluster did not come up in time (the logs' tail).
+    """
+
+    def __init__(
+        self,
+        folder: str | Path,
+        n_workers: int = 2,
+        *,
+        env: dict[str, str] | None = None,
+        start_timeout_s: float = 60.0,
+    ) -> None:
+        dd = _import_distributed()
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.env = {**os.environ, **(env or {})}
+        self.file = self.folder / "scheduler.json"
+        self.file.unlink(missing_ok=True)
+        self.workers: list[subprocess.Popen[bytes]] = []
+        self.scheduler = self._spawn(
+            "dask_scheduler", "--host", "127.0.0.1", "--port", "0", "--dashboard-address", ":0",
+            "--scheduler-file", str(self.file), name="scheduler",
+        )
+        try:
+            deadline = time.monotonic() + start_timeout_s
+            while not self.file.exists():
+                if time.monotonic() > deadline or self.scheduler.poll() is not None:
+                    raise ExecutorError(f"the dask scheduler did not start: {self._log_tail('scheduler')}")
+                time.sleep(0.05)
+            for _ in range(100):  # written by the scheduler itself: wait until it parses
+                try:
+                    self.address: str = json.loads(self.file.read_text())["address"]
+                    break
+                except (ValueError, KeyError):
+                    time.sleep(0.05)
+            self.workers = [self.add_worker(i) for i in range(n_workers)]
+            with dd.Client(self.address, timeout=start_timeout_s, set_as_default=False) as client:
+                try:
+                    client.wait_for_workers(n_workers, timeout=start_timeout_s)
+                except TimeoutError as exc:
+                    raise ExecutorError(f"dask workers did not start: {self._log_tail('worker0')}") from exc
+        except BaseException:
+            self.close()
+            raise
+
+    def _log_tail(self, name: str) -> str:
+        try:
+            return (self.folder / f"{name}.log").read_text(errors="replace")[-1500:]
+        except OSError:
+            return "(no log)"
+
+    def _spawn(self, module: str, *args: str, name: str) -> subprocess.Popen[bytes]:
+        with open(self.folder / f"{name}.log", "wb") as log:  # the child keeps its own descriptor
+            return subprocess.Popen(
+                [sys.executable, "-m", f"distributed.cli.{module}", *args],
+                stdout=log, stderr=subprocess.STDOUT, env=self.env, start_new_session=True, cwd=self.folder,
+            )
+
+    def add_worker(self, i: int) -> subprocess.Popen[bytes]:
+        """Start worker ``i`` (a nanny and its worker process, one thread); returns its ``Popen``."""
+        return self._spawn(
+            "dask_worker", "--scheduler-file", str(self.file), "--nthreads", "1", "--nworkers", "1",
+            "--host", "127.0.0.1", "--no-dashboard", "--death-timeout", "30", "--name", f"w{i}", name=f"worker{i}",
+        )
+
+    def kill_worker(self, i: int) -> None:
+        """SIGKILL worker ``i``'s whole process group (nanny and worker process): a machine that dies."""
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(self.workers[i].pid, signal.SIGKILL)
+
+    def close(self) -> None:
+        """Stop every process (SIGTERM to each group, SIGKILL after 10 s)."""
+        procs = [*self.workers, self.scheduler]
+        for p in procs:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(p.pid, signal.SIGTERM)
+        for p in procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(p.pid, signal.SIGKILL)
+                p.wait(timeout=10)
+
+    def __enter__(self) -> LocalDaskCluster:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 # --------------------------------------------------------------------------------------------------
