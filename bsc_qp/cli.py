@@ -83,7 +83,10 @@ def _register_sweep(sub: argparse._SubParsersAction) -> None:
                        "(a rerun resumes) and write DIR/<stem>.md/.json/_cells.csv/*.png (bsc_qp.study.sweep).")
     p.add_argument("file", help="sweep file (keys: see the README's Sweeps section or bsc_qp.study.sweep)")
     p.add_argument("--out", default=None, metavar="DIR", help="runs and report folder (default out/sweeps/<name>)")
-    p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes of --executor local (default 1)")
+    p.add_argument("--executor", default="local", metavar="local|dask://HOST:PORT",
+                   help="where the episodes run: 'local' (this machine, --jobs processes; default) or an existing "
+                        "Dask scheduler (pip install 'bsc-qp[cluster]'; docs/cluster.md)")
     p.add_argument("--seed-base", type=int, default=None, metavar="N", help="base seed (default: the file's, or 0)")
     p.add_argument("--report-only", action="store_true", help="run nothing; rebuild the report from DIR/runs.csv")
     p.add_argument("--retry-errors", action="store_true", help="redo runs recorded with an error")

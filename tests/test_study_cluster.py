@@ -10,8 +10,10 @@ torn down at the end, and SIGALRM stops a test that hangs on the cluster.
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 import os
+import shutil
 import signal
 import sys
 import threading
@@ -271,3 +273,38 @@ def test_killing_a_worker_mid_study_loses_no_run(tmp_path):
         _assert_same_runs(local, remote)
     finally:
         c.close()
+
+
+# ------------------------------------------------------------------------------------------ bsc-qp sweep
+
+
+def test_sweep_cli_rejects_a_bad_executor(tmp_path, capsys):
+    from bsc_qp.cli import main
+
+    path = tmp_path / "grid.json"
+    path.write_text(json.dumps({"scenarios": ["doorway"], "controllers": ["qp"], "seeds": 1}))
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--executor", "ray://h:10001"]) == 2
+    err = capsys.readouterr().err
+    assert "ray://h:10001" in err and "Dask" in err
+    assert not (tmp_path / "out" / "runs.csv").exists()
+
+
+def test_sweep_cli_on_the_cluster_equals_local(cluster, tmp_path):
+    """``bsc-qp sweep FILE --executor dask://...``: real episodes, a built-in and a file scenario."""
+    pytest.importorskip("pymunk")
+    from bsc_qp.cli import main
+    from bsc_qp.sim.scenarios import SCENARIO_DIR
+
+    shutil.copy(SCENARIO_DIR / "doorway.json", tmp_path / "door2.json")  # a file scenario: sent as an object
+    path = tmp_path / "grid.json"
+    path.write_text(json.dumps({"scenarios": ["doorway", "door2.json"], "controllers": ["qp", "manual"],
+                                "seeds": 1, "save_paths": True}))
+    common = ["sweep", str(path), "--no-progress", "--no-figures"]
+    assert main([*common, "--out", str(tmp_path / "local")]) == 0
+    address = "dask://" + cluster.address.removeprefix("tcp://")
+    assert main([*common, "--out", str(tmp_path / "cluster"), "--executor", address]) == 0
+    rows = _rows(tmp_path / "cluster")
+    assert len(rows) == 4 and {r["scenario"] for r in rows.values()} == {"doorway", "door2"}
+    assert not any(r["error"] for r in rows.values())
+    _assert_same_runs(tmp_path / "local", tmp_path / "cluster")
+    assert (tmp_path / "cluster" / "grid.md").is_file()

@@ -517,6 +517,7 @@ def run_sweep(
     report_only: bool = False,
     command: str = "",
     figures: bool = True,
+    executor: str | Any = "local",
 ) -> dict[str, Any]:
     """Run the sweep's episodes not yet in ``runs_dir/runs.csv`` (resume), then write its report.
 
@@ -532,6 +533,8 @@ def run_sweep(
         report_only: Run nothing; report the runs already in the store.
         command: The command line, quoted in the report.
         figures: Write the report's PNGs.
+        executor: Where the episodes run: ``"local"`` (``jobs`` processes), ``"dask://HOST:PORT"`` or an
+            :class:`~bsc_qp.study.executors.Executor` (:func:`bsc_qp.study.runner.execute_runs`).
 
     Returns:
         The report summary (``counts``: ``execute_runs``'s counts, or only ``planned`` for ``report_only``).
@@ -559,7 +562,8 @@ def run_sweep(
         write_json_atomic(out / "sweep.json", sweep.to_json())
         t0 = time.perf_counter()
         counts = execute_runs(specs, out, episode_fn=_episode_fn(sweep, episode_fn), jobs=jobs, progress=progress,
-                              retry_errors=retry_errors, save_paths=sweep.save_paths, desc=f"{sweep.name} runs")
+                              retry_errors=retry_errors, save_paths=sweep.save_paths, desc=f"{sweep.name} runs",
+                              executor=executor)
         wall_s = time.perf_counter() - t0
         n_done = counts["done"]
     keys = {s.key for s in specs}
@@ -584,12 +588,24 @@ def cli_main(args: Any) -> int:
         print(f"{sweep.name}: {sweep.n_runs} episodes ({len(sweep.scenarios)} scenarios x {len(sweep.controllers)} "
               f"controllers x {sweep.n_cells} cells x {len(sweep.operators)} seeds x {sweep.replicates} "
               f"replicate(s)) -> {out}", file=sys.stderr)
+    from .executors import ExecutorError, make_executor
+
+    try:
+        executor, _ = make_executor(getattr(args, "executor", "local"), args.jobs)
+    except (ValueError, ExecutorError) as exc:
+        raise ValueError(f"--executor: {exc}") from exc
     try:
         summary = run_sweep(sweep, out, jobs=args.jobs, progress=not args.no_progress, retry_errors=args.retry_errors,
-                            report_only=args.report_only, command=command, figures=not args.no_figures)
+                            report_only=args.report_only, command=command, figures=not args.no_figures,
+                            executor=executor)
     except StudyTerminated as exc:
         print(f"terminated: finished runs are kept in {out}/runs.csv; rerun the command to resume", file=sys.stderr)
         return int(exc.code or 143)
+    except ExecutorError as exc:
+        print(f"error: {exc}; finished runs are kept in {out}/runs.csv, rerun the command to resume", file=sys.stderr)
+        return 1
+    finally:
+        executor.close()
     c = summary["counts"]
     done = f"{c['done']} episodes done ({c['errors']} raised), {c['skipped']} already in {out}/runs.csv; " \
         if "done" in c else ""
