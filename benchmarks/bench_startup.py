@@ -19,20 +19,18 @@ Timing: ``--batches`` interleaved batches (every case once per batch, the order 
 hits every case alike. Per case: the median over all runs, the quietest batch's value (the batch whose cases sum
 to the least) and the spread (min and max over batches). ``--compare PYTHON`` adds the same cases under a
 second interpreter (e.g. a virtualenv with an older checkout on its path) into the same batches, named
-``before`` in the output. Writes ``out/benchmarks/startup.json`` (``--out`` to change; the committed numbers the
-README quotes are ``benchmarks/results/startup.json``) and, with ``--plot``, a bar chart.
+``before`` in the output. Children run in the temporary directory, so each interpreter imports its own bsc_qp.
+Writes ``out/benchmarks/startup.json`` (``--out`` to change; the committed numbers the README quotes are
+``benchmarks/results/startup.json``) and, with ``--plot``, a bar chart.
 
     python benchmarks/bench_startup.py [--batches 9] [--compare /path/to/python] [--out FILE] [--plot PNG]
 """
 
 from __future__ import annotations
 
-import argparse
-import json
+# Only what the child (--probe) needs is imported here, so the probe adds nothing bsc-qp would not import itself;
+# the parent's modules (argparse, json, statistics, subprocess, ...) are imported inside its functions.
 import os
-import platform
-import statistics
-import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -47,6 +45,15 @@ HEAVY = ("scipy", "matplotlib", "tqdm", "casadi", "osqp", "qpsolvers", "PIL", "p
 PROBE_MARK = "FIRST_TICK"
 
 RUN_ARGS = ["run", "--scenario", "doorway", "--no-progress"]
+
+
+
+def _neutral_dir() -> str:
+    """Where children run, so ``-c`` and ``-m`` (which put the working directory first on sys.path) import the
+    interpreter's installed bsc_qp, not a checkout that happens to be the working directory."""
+    import tempfile
+
+    return tempfile.gettempdir()
 
 
 def probe(argv: list[str]) -> int:
@@ -74,8 +81,11 @@ def probe(argv: list[str]) -> int:
 
 def first_tick_s(python: str, argv: list[str]) -> tuple[float, list[str]]:
     """Parent side: seconds from spawning ``python bench_startup.py --probe argv`` to its first tick; modules."""
+    import subprocess
+
+    cwd = _neutral_dir()
     t0 = time.monotonic_ns()
-    res = subprocess.run([python, __file__, "--probe", *argv], capture_output=True, text=True, timeout=120)
+    res = subprocess.run([python, __file__, "--probe", *argv], capture_output=True, text=True, timeout=120, cwd=cwd)
     for line in res.stderr.splitlines():
         if line.startswith(PROBE_MARK):
             _, t_ns, mods = (line.split(" ") + [""])[:3]
@@ -85,8 +95,11 @@ def first_tick_s(python: str, argv: list[str]) -> tuple[float, list[str]]:
 
 def process_s(cmd: list[str]) -> float:
     """Wall seconds of a whole process, from spawn to reap; it must exit 0."""
+    import subprocess
+
+    cwd = _neutral_dir()
     t0 = time.perf_counter()
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=cwd)
     dt = time.perf_counter() - t0
     if res.returncode != 0:
         raise RuntimeError(f"{cmd} exited {res.returncode}: {res.stderr[-2000:]}")
@@ -105,6 +118,9 @@ def cases(python: str) -> dict[str, Callable[[], float]]:
 
 def measure(batches: int, compare: str | None) -> dict[str, Any]:
     """Interleaved batches of every case (and of the --compare interpreter's cases)."""
+    import platform
+    import statistics
+
     timers: dict[tuple[str, str], Callable[[], float]] = {("after", k): f for k, f in cases(sys.executable).items()}
     if compare:
         timers.update({("before", k): f for k, f in cases(compare).items()})
@@ -163,15 +179,18 @@ def plot(result: dict[str, Any], path: Path) -> None:
         ys = [i + (j - (len(sides) - 1) / 2) * h for i in range(len(names))]
         med = [c[n]["median_ms"] for n in names]
         err = [[c[n]["median_ms"] - c[n]["min_ms"] for n in names], [c[n]["max_ms"] - c[n]["median_ms"] for n in names]]
-        ax.barh(ys, med, height=h * 0.9, xerr=err, color=colors.get(side, None), label=side, capsize=3)
-        for y, m in zip(ys, med, strict=True):
-            ax.text(m + 8, y, f"{m:.0f} ms", va="center", fontsize=8)
-    ax.axvline(500, color="tab:red", ls="--", lw=1, label="target 500 ms")
+        ax.barh(ys, med, height=h * 0.9, xerr=err, color=colors.get(side, None), label=f"{side} (median)",
+                capsize=3)
+        ax.plot([c[n]["quietest_batch_ms"] for n in names], ys, "k|", ms=10, mew=2,
+                label="quietest batch" if j == 0 else None)
+        for y, n in zip(ys, names, strict=True):
+            ax.text(c[n]["max_ms"] + 15, y, f"{c[n]['median_ms']:.0f} ms", va="center", fontsize=8)
+    ax.axvline(500, color="tab:red", ls="--", lw=1, label="target 500 ms (first tick)")
     ax.set_yticks(range(len(names)), names)
     ax.invert_yaxis()
-    ax.set_xlabel(f"wall time of a new process [ms] (median of {result['batches']} interleaved batches, "
-                  "whiskers min-max)")
-    ax.legend(loc="lower right", fontsize=8)
+    ax.set_xlabel(f"wall time of a new process [ms]\nbars: median of {result['batches']} interleaved batches, "
+                  "whiskers: min-max, |: the quietest batch")
+    ax.legend(loc="upper right", fontsize=8)
     ax.set_title("bsc-qp start-up", fontsize=10)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -182,6 +201,9 @@ def plot(result: dict[str, Any], path: Path) -> None:
 def main() -> int:
     if len(sys.argv) > 1 and sys.argv[1] == "--probe":
         return probe(sys.argv[2:])
+    import argparse
+    import json
+
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--batches", type=int, default=9, help="interleaved batches (each case once per batch)")
     ap.add_argument("--compare", default=None, metavar="PYTHON", help="second interpreter to time alongside")
