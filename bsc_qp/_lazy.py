@@ -15,20 +15,21 @@ from __future__ import annotations
 
 import ast
 import importlib
+import os
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 __all__ = ["lazy_exports", "export_map"]
 
 
-def export_map(init_file: str | Path) -> dict[str, tuple[str, str]]:
+def export_map(init_file: str | os.PathLike[str]) -> dict[str, tuple[str, str]]:
     """``{public name: (relative module, attribute)}`` from the ``if TYPE_CHECKING:`` imports of a file.
 
     Raises:
         ValueError: The file has no ``if TYPE_CHECKING:`` block of relative ``from . import`` statements.
     """
-    tree = ast.parse(Path(init_file).read_text(encoding="utf-8"))
+    with open(init_file, encoding="utf-8") as f:  # not pathlib: ~10 ms to import for a core-only user
+        tree = ast.parse(f.read())
     names: dict[str, tuple[str, str]] = {}
     for node in tree.body:
         if not (isinstance(node, ast.If) and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING"):
