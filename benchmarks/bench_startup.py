@@ -17,7 +17,8 @@ Cases, each a fresh process:
 
 Timing: ``--batches`` interleaved batches (every case once per batch, the order rotated), so background load
 hits every case alike. Per case: the median over all runs, the quietest batch's value (the batch whose cases sum
-to the least) and the spread (min and max over batches). ``--compare PYTHON`` adds the same cases under a
+to the least), the spread (min and max over batches), and the median CPU time (user + system) of the child, which
+a busy machine inflates less than the wall time. ``--compare PYTHON`` adds the same cases under a
 second interpreter (e.g. a virtualenv with an older checkout on its path) into the same batches, named
 ``before`` in the output. Children run in the temporary directory, so each interpreter imports its own bsc_qp.
 Writes ``out/benchmarks/startup.json`` (``--out`` to change; the committed numbers the README quotes are
@@ -79,6 +80,14 @@ def probe(argv: list[str]) -> int:
     return 1
 
 
+def _children_cpu_s() -> float:
+    """User + system seconds of every reaped child so far (the OS's accounting; robust to a busy machine)."""
+    import resource
+
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
 def first_tick_s(python: str, argv: list[str]) -> tuple[float, list[str]]:
     """Parent side: seconds from spawning ``python bench_startup.py --probe argv`` to its first tick; modules."""
     import subprocess
@@ -106,13 +115,24 @@ def process_s(cmd: list[str]) -> float:
     return dt
 
 
-def cases(python: str) -> dict[str, Callable[[], float]]:
-    """Name -> zero-argument timer for one interpreter."""
+def _with_cpu(timer: Callable[[], float]) -> Callable[[], tuple[float, float]]:
+    """A timer that also returns the child's CPU seconds (user + system)."""
+
+    def run() -> tuple[float, float]:
+        c0 = _children_cpu_s()
+        wall = timer()
+        return wall, _children_cpu_s() - c0
+
+    return run
+
+
+def cases(python: str) -> dict[str, Callable[[], tuple[float, float]]]:
+    """Name -> zero-argument timer (wall s, child CPU s) for one interpreter."""
     return {
-        "python -c pass": lambda: process_s([python, "-c", "pass"]),
-        "import numpy": lambda: process_s([python, "-c", "import numpy"]),
-        "bsc-qp run --help": lambda: process_s([python, "-m", "bsc_qp", "run", "--help"]),
-        "run doorway -> first tick": lambda: first_tick_s(python, RUN_ARGS)[0],
+        "python -c pass": _with_cpu(lambda: process_s([python, "-c", "pass"])),
+        "import numpy": _with_cpu(lambda: process_s([python, "-c", "import numpy"])),
+        "bsc-qp run --help": _with_cpu(lambda: process_s([python, "-m", "bsc_qp", "run", "--help"])),
+        "run doorway -> first tick": _with_cpu(lambda: first_tick_s(python, RUN_ARGS)[0]),
     }
 
 
@@ -121,22 +141,26 @@ def measure(batches: int, compare: str | None) -> dict[str, Any]:
     import platform
     import statistics
 
-    timers: dict[tuple[str, str], Callable[[], float]] = {("after", k): f for k, f in cases(sys.executable).items()}
+    Timer = Callable[[], tuple[float, float]]
+    timers: dict[tuple[str, str], Timer] = {("after", k): f for k, f in cases(sys.executable).items()}
     if compare:
         timers.update({("before", k): f for k, f in cases(compare).items()})
     keys = list(timers)
     runs: dict[tuple[str, str], list[float]] = {k: [] for k in keys}
+    cpu: dict[tuple[str, str], list[float]] = {k: [] for k in keys}
     for b in range(batches):
         order = keys[b % len(keys):] + keys[: b % len(keys)]
         for k in order:
-            runs[k].append(timers[k]())
+            wall, cpu_s = timers[k]()
+            runs[k].append(wall)
+            cpu[k].append(cpu_s)
         print(f"batch {b + 1}/{batches}: " + "  ".join(f"{k[0]}:{k[1]} {runs[k][-1] * 1e3:.0f} ms" for k in keys),
               file=sys.stderr)
     quiet = min(range(batches), key=lambda i: sum(runs[k][i] for k in keys))
     _, mods_after = first_tick_s(sys.executable, RUN_ARGS)
     result: dict[str, Any] = {
         "what": "wall time of a new process [ms]; 'run doorway -> first tick' = spawn to the end of the first "
-                "control tick of bsc-qp " + " ".join(RUN_ARGS),
+                "control tick of bsc-qp " + " ".join(RUN_ARGS) + "; cpu_median_ms = the child's user + system time",
         "machine": {"python": platform.python_version(), "cpus": os.cpu_count(), "platform": platform.platform(),
                     "loadavg_at_start": os.getloadavg()},
         "batches": batches,
@@ -152,6 +176,7 @@ def measure(batches: int, compare: str | None) -> dict[str, Any]:
             "quietest_batch_ms": round(vals[quiet] * 1e3, 1),
             "min_ms": round(min(vals) * 1e3, 1),
             "max_ms": round(max(vals) * 1e3, 1),
+            "cpu_median_ms": round(statistics.median(cpu[(side, name)]) * 1e3, 1),
         }
     if compare:
         ratio = {}
@@ -218,7 +243,7 @@ def main() -> int:
     for side, cs in result["cases"].items():
         for name, c in cs.items():
             print(f"{side:6s} {name:28s} median {c['median_ms']:7.1f} ms  quietest batch {c['quietest_batch_ms']:7.1f}"
-                  f"  min-max {c['min_ms']:.0f}-{c['max_ms']:.0f}")
+                  f"  min-max {c['min_ms']:.0f}-{c['max_ms']:.0f}  cpu median {c['cpu_median_ms']:.0f} ms")
     print(f"heavy modules at the first tick: {result['heavy_modules_at_first_tick']}")
     if "median_ratio_after_over_before" in result:
         print(f"median ratio after/before: {result['median_ratio_after_over_before']}")
