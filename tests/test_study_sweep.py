@@ -275,3 +275,9 @@ def test_shipped_safety_sweep_is_the_held_out_grid() -> None:
     assert sweep.n_runs == len(sweep.labels) * 6 * 4 * 4 * 2 * len(sweep.operators)
     assert {s.seed for s in plan_sweep(load_sweep(ROOT / "benchmarks" / "sweeps" / "safety_heldout.json",
                                                   seed_base=1))}.isdisjoint(s.seed for s in plan_sweep(sweep))
+
+
+def test_safety_probe_runs_are_the_full_sweeps_own() -> None:
+    full = plan_sweep(load_sweep(ROOT / "benchmarks" / "sweeps" / "safety_heldout.json"), fake_operators)
+    probe = plan_sweep(load_sweep(ROOT / "benchmarks" / "sweeps" / "safety_heldout_probe.json"), fake_operators)
+    assert len(probe) < len(full) and {s.key for s in probe} <= {s.key for s in full}
