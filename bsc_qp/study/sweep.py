@@ -582,7 +582,8 @@ def cli_main(args: Any) -> int:
         raise ConfigurationError("--jobs", args.jobs, "must be >= 1")
     sweep = load_sweep(args.file, seed_base=args.seed_base)
     out = Path(args.out) if args.out else Path("out") / "sweeps" / sweep.name
-    command = f"bsc-qp sweep {args.file} --out {out} --jobs {args.jobs}" + (
+    command = f"bsc-qp sweep {args.file} --out {out}" + (" --report-only" if args.report_only else
+                                                         f" --jobs {args.jobs}") + (
         f" --seed-base {args.seed_base}" if args.seed_base is not None else "")
     if not args.report_only:
         print(f"{sweep.name}: {sweep.n_runs} episodes ({len(sweep.scenarios)} scenarios x {len(sweep.controllers)} "

@@ -256,7 +256,8 @@ def _markdown(sweep: Sweep, summary: Mapping[str, Any], command: str) -> str:
         f"{summary['n_runs']} of {n_planned} episodes; {grid}; {len(sweep.operators)} seed(s) per cell (operators "
         f"{_ranges(sweep.operators)} of `sample_operators({sweep.n_population}, {sweep.seed_base})` with run-to-run "
         f"variability), {sweep.replicates} replicate(s)"
-        + (f"; {summary['jobs']} job(s), {wall:.0f} s wall" if wall is not None else "")
+        + (f"; this run executed {summary['counts'].get('done', 0)} of them in {wall:.0f} s wall with "
+           f"{summary['jobs']} job(s)" if wall is not None else "")
         + ". Collisions and success rate are means, time / distance / min clearance medians; \"time\" counts a "
         "timeout as the time limit, \"time finished\" is over finished runs only; \"no stall\" is the share of runs "
         "whose longest stall is 0; the operator deviation is the mean distance between the sent and the operator's "
