@@ -570,31 +570,41 @@ def run_sweep(
     rows = [r for r in read_rows(out / "runs.csv")
             if (r["study"], r["operator"], r["condition"], r["controller"], r["seed"]) in keys]
     summary = write_sweep_report(sweep, rows, Path(report_dir) if report_dir is not None else out, wall_s=wall_s,
-                                 n_done=n_done, jobs=jobs, command=command, figures=figures, counts=counts)
+                                 n_done=n_done, jobs=jobs, command=command, figures=figures, counts=counts,
+                                 executor=_where(executor))
     return summary
+
+
+def _where(executor: Any) -> str:
+    """``"local"`` or the cluster's ``dask://HOST:PORT`` (for the report)."""
+    if isinstance(executor, str):
+        return executor
+    address = getattr(executor, "address", None)
+    if isinstance(address, str):
+        return address.replace("tcp://", "dask://")
+    return "local" if type(executor).__name__ == "LocalExecutor" else type(executor).__name__
 
 
 def cli_main(args: Any) -> int:
     """``bsc-qp sweep FILE --out DIR ...`` (the parser is in :mod:`bsc_qp.cli`)."""
+    from .executors import ExecutorError, make_executor
     from .runner import StudyTerminated
 
     if args.jobs < 1:
         raise ConfigurationError("--jobs", args.jobs, "must be >= 1")
     sweep = load_sweep(args.file, seed_base=args.seed_base)
+    try:
+        executor, _ = make_executor(args.executor, args.jobs)  # the name and the engine's install, before any run
+    except (ValueError, ExecutorError) as exc:
+        raise ConfigurationError("--executor", args.executor, str(exc)) from None
     out = Path(args.out) if args.out else Path("out") / "sweeps" / sweep.name
-    command = f"bsc-qp sweep {args.file} --out {out}" + (" --report-only" if args.report_only else
-                                                         f" --jobs {args.jobs}") + (
+    where = f" --jobs {args.jobs}" if args.executor == "local" else f" --executor {args.executor}"
+    command = f"bsc-qp sweep {args.file} --out {out}" + (" --report-only" if args.report_only else where) + (
         f" --seed-base {args.seed_base}" if args.seed_base is not None else "")
     if not args.report_only:
         print(f"{sweep.name}: {sweep.n_runs} episodes ({len(sweep.scenarios)} scenarios x {len(sweep.controllers)} "
               f"controllers x {sweep.n_cells} cells x {len(sweep.operators)} seeds x {sweep.replicates} "
               f"replicate(s)) -> {out}", file=sys.stderr)
-    from .executors import ExecutorError, make_executor
-
-    try:
-        executor, _ = make_executor(getattr(args, "executor", "local"), args.jobs)
-    except (ValueError, ExecutorError) as exc:
-        raise ValueError(f"--executor: {exc}") from exc
     try:
         summary = run_sweep(sweep, out, jobs=args.jobs, progress=not args.no_progress, retry_errors=args.retry_errors,
                             report_only=args.report_only, command=command, figures=not args.no_figures,

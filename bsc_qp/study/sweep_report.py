@@ -256,8 +256,9 @@ def _markdown(sweep: Sweep, summary: Mapping[str, Any], command: str) -> str:
         f"{summary['n_runs']} of {n_planned} episodes; {grid}; {len(sweep.operators)} seed(s) per cell (operators "
         f"{_ranges(sweep.operators)} of `sample_operators({sweep.n_population}, {sweep.seed_base})` with run-to-run "
         f"variability), {sweep.replicates} replicate(s)"
-        + (f"; this run executed {summary['counts'].get('done', 0)} of them in {wall:.0f} s wall with "
-           f"{summary['jobs']} job(s)" if wall is not None else "")
+        + (f"; this run executed {summary['counts'].get('done', 0)} of them in {wall:.0f} s wall "
+           + (f"with {summary['jobs']} job(s)" if summary["executor"] == "local" else f"on {summary['executor']}")
+           if wall is not None else "")
         + ". Collisions and success rate are means, time / distance / min clearance medians; \"time\" counts a "
         "timeout as the time limit, \"time finished\" is over finished runs only; \"no stall\" is the share of runs "
         "whose longest stall is 0; the operator deviation is the mean distance between the sent and the operator's "
@@ -310,7 +311,7 @@ def _cells_csv(cells: Sequence[Mapping[str, Any]]) -> bytes:
 
 def write_sweep_report(sweep: Sweep, rows: Sequence[Row], out_dir: Path, *, wall_s: float | None = None,
                        n_done: int | None = None, jobs: int = 1, command: str = "", figures: bool = True,
-                       counts: Mapping[str, int] | None = None) -> dict[str, Any]:
+                       counts: Mapping[str, int] | None = None, executor: str = "local") -> dict[str, Any]:
     """Write ``<stem>.md``, ``<stem>.json``, ``<stem>_cells.csv`` and the chosen PNGs; return the summary.
 
     Args:
@@ -323,6 +324,7 @@ def write_sweep_report(sweep: Sweep, rows: Sequence[Row], out_dir: Path, *, wall
         command: Command line quoted in the report.
         figures: Write the PNGs.
         counts: ``execute_runs``'s counts, kept in the JSON.
+        executor: Where the episodes ran (``"local"`` or the cluster's address).
     """
     rep = sweep.report
     pooled, cells = _cells(sweep, rows)
@@ -330,7 +332,8 @@ def write_sweep_report(sweep: Sweep, rows: Sequence[Row], out_dir: Path, *, wall
               if "paired" in rep.tables and rep.paired else [])
     rate = n_done / wall_s if wall_s and n_done else None
     summary: dict[str, Any] = {
-        "name": sweep.name, "seeds": len(sweep.operators), "seed": sweep.seed_base, "operators": list(sweep.operators),
+        "name": sweep.name, "executor": executor,
+        "seeds": len(sweep.operators), "seed": sweep.seed_base, "operators": list(sweep.operators),
         "drift_models": list(sweep.drift_models), "replicates": sweep.replicates, "jobs": jobs, "wall_s": wall_s,
         "episodes_per_s": rate, "n_runs": len(rows), "n_planned": sweep.n_runs, "command": command,
         "paired": paired, "pooled": pooled, "cells": cells, "clearance": clearance_quantiles(sweep, rows),
