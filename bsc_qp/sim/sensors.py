@@ -98,6 +98,10 @@ class LaserScanner:
         self._circ_c = world.circles_c
         self._circ_r2 = world.circles_r**2
         self._inf_beams = np.full(len(self.angles_rad), np.inf)
+        # column forms for the (face, beam) layout of the numpy cast
+        self._beam_x, self._beam_y = self._dir_robot[:, 0].copy(), self._dir_robot[:, 1].copy()
+        self._ax_c, self._ay_c = self._ax[:, None], self._ay[:, None]
+        self._ex_c, self._ey_c, self._k_c = self._ex[:, None], self._ey[:, None], self._k[:, None]
 
     def ranges(self, pose: Pose2D, rng: np.random.Generator | None = None) -> np.ndarray:
         """Range per beam [m] (``inf`` for no hit), noise added when ``rng`` is given."""
@@ -129,19 +133,32 @@ class LaserScanner:
 
     # ------------------------------------------------------------------ backends
     def _ranges_numpy(self, pose: Pose2D) -> np.ndarray:
-        dirs = Pose2D(0.0, 0.0, pose.theta).to_world(self._dir_robot)  # (B, 2) beam directions, map frame
-        dx, dy = dirs[:, 0], dirs[:, 1]
-        dxc, dyc = dx[:, None], dy[:, None]
+        # Arrays are (face or circle, beam): the same element-wise operations as a (beam, face) layout, with
+        # the minimum over faces taken across rows (min is exact in any order).
+        c, s = math.cos(pose.theta), math.sin(pose.theta)
+        bx, by = self._beam_x, self._beam_y
+        dx = 0.0 + c * bx  # Pose2D(0, 0, theta).to_world(beams), operation for operation
+        dx -= s * by
+        dy = 0.0 + s * bx
+        dy += c * by
         ox, oy = pose.x, pose.y
-        best = self._inf_beams.copy()
         with np.errstate(divide="ignore", invalid="ignore"):
             if self._n_seg:
-                ex, ey = self._ex, self._ey
-                inv = 1.0 / (dxc * ey - dyc * ex)  # 1 / cross(d, e), (B, S)
-                t = (self._k - ox * ey + oy * ex) * inv  # cross(a - o, e) / cross(d, e)
-                u = (dyc * (self._ax - ox) - dxc * (self._ay - oy)) * inv  # cross(a - o, d) / cross(d, e)
-                t[(t < 0.0) | (u < 0.0) | (u > 1.0)] = np.inf
-                np.minimum(best, t.min(axis=1), out=best)
+                ex, ey = self._ex_c, self._ey_c
+                cross = ey * dx
+                cross -= ex * dy
+                inv = np.divide(1.0, cross, out=cross)  # 1 / cross(d, e), (S, B)
+                t = (self._k_c - ox * ey + oy * ex) * inv  # cross(a - o, e) / cross(d, e)
+                u = (self._ax_c - ox) * dy
+                u -= (self._ay_c - oy) * dx
+                u *= inv  # cross(a - o, d) / cross(d, e)
+                bad = t < 0.0
+                bad |= u < 0.0
+                bad |= u > 1.0
+                np.copyto(t, np.inf, where=bad)
+                best = t.min(axis=0)
+            else:
+                best = self._inf_beams.copy()
             cc = self._circ_c
             cr2 = self._circ_r2
             if self.world.people:
@@ -149,11 +166,15 @@ class LaserScanner:
                 cr2 = np.concatenate((cr2, self.world.people_radius_m**2))
             if len(cc):
                 mx, my = ox - cc[:, 0], oy - cc[:, 1]  # (C,)
-                bq = dxc * mx + dyc * my  # (B, C)
-                disc = bq * bq - (mx * mx + my * my - cr2)
-                t = -bq - np.sqrt(disc)
-                t[~(t >= 0.0)] = np.inf  # also drops NaN (no hit)
-                np.minimum(best, t.min(axis=1), out=best)
+                mxc, myc = mx[:, None], my[:, None]
+                bq = mxc * dx
+                bq += myc * dy  # (C, B)
+                disc = bq * bq
+                disc -= (mx * mx + my * my - cr2)[:, None]
+                t = np.negative(bq, out=bq)
+                t -= np.sqrt(disc, out=disc)
+                np.copyto(t, np.inf, where=~(t >= 0.0))  # also drops NaN (no hit)
+                np.minimum(best, t.min(axis=0), out=best)
         return best
 
     def _ranges_pymunk(self, pose: Pose2D) -> np.ndarray:

@@ -20,7 +20,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import ndimage
 
 from ...types import wrap_angle
 from .config import DWAConfig
@@ -60,8 +59,14 @@ class ArcClearance:
         if method == "auto":
             method = "points" if X.size * len(near) <= c.exact_max_pairs else "grid"
         if method == "points":
-            d2 = (X.reshape(-1, 1) - near[:, 0]) ** 2 + (Y.reshape(-1, 1) - near[:, 1]) ** 2
-            return np.sqrt(d2.min(axis=1).reshape(X.shape).min(axis=1))
+            # (point, arc step) layout: the same squared distances (the sign of a difference does not
+            # change its square), minimised over the points first - min is exact in any order
+            dx = near[:, 0:1] - X.ravel()
+            dy = near[:, 1:2] - Y.ravel()
+            dx *= dx
+            dy *= dy
+            dx += dy
+            return np.sqrt(dx.min(axis=0).reshape(X.shape).min(axis=1))
         return self._grid(X, Y, near, x_lo, x_hi, y_lo, y_hi)
 
     def _grid(self, X: np.ndarray, Y: np.ndarray, near: np.ndarray, x_lo: float, x_hi: float, y_lo: float,
@@ -75,6 +80,8 @@ class ArcClearance:
         free[np.rint((near[:, 1] - y_lo) / res).astype(np.intp), np.rint((near[:, 0] - x_lo) / res).astype(np.intp)] = (
             False
         )
+        from scipy import ndimage  # lazily: ~0.1 s to import, and only the grid path needs it
+
         field = ndimage.distance_transform_edt(free, sampling=res)
         F = field[np.rint((Y - y_lo) / res).astype(np.intp), np.rint((X - x_lo) / res).astype(np.intp)]
         err = self._grid_err_m
@@ -113,10 +120,16 @@ def visible(p_robot: np.ndarray, pts: np.ndarray, clear_m: float) -> bool:
         return True
     ux, uy = p_robot[0] / L, p_robot[1] / L
     px, py = pts[:, 0], pts[:, 1]
-    s = np.clip(px * ux + py * uy, 0.0, L)
+    s = px * ux
+    s += py * uy
+    np.maximum(s, 0.0, out=s)  # np.clip(s, 0, L) for finite s, without its overhead
+    np.minimum(s, L, out=s)
     dx = px - s * ux
     dy = py - s * uy
-    return bool(np.min(dx * dx + dy * dy) > clear_m * clear_m)
+    dx *= dx
+    dy *= dy
+    dx += dy
+    return bool(dx.min() > clear_m * clear_m)
 
 
 def visible_many(ends: np.ndarray, pts: np.ndarray, clear_m: float) -> np.ndarray:

@@ -13,11 +13,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
-from scipy import ndimage
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from ...types import Pose2D
 from .clearance import visible_many
@@ -44,7 +42,7 @@ class NavigationFunction:
     def __init__(self, config: DWAConfig, safe_m: float) -> None:
         self.config = config
         self.safe_m = safe_m
-        self._build_graph()
+        self._graph: Any = None  # built on the first plan (:meth:`_build_graph`): most episodes never plan
         self.reset()
 
     def reset(self) -> None:
@@ -132,6 +130,8 @@ class NavigationFunction:
         rows.append(np.full(nn, nn))  # virtual source -> every cell (weights set per plan)
         cols.append(np.arange(nn))
         wts.append(np.ones(nn))
+        from scipy.sparse import csr_matrix  # scipy lazily: ~0.1 s to import, only needed to plan a detour
+
         g = csr_matrix((np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))), shape=(nn + 1, nn + 1))
         g.sort_indices()
         self._pn = n
@@ -157,6 +157,8 @@ class NavigationFunction:
         the shortest known-obstacle-free path length to the target.
         """
         c = self.config
+        if self._graph is None:
+            self._build_graph()
         n, res = self._pn, c.planner_resolution_m
         half = (n - 1) // 2
         nn = n * n
@@ -164,6 +166,8 @@ class NavigationFunction:
         inside = (ij[:, 0] >= 0) & (ij[:, 0] < n) & (ij[:, 1] >= 0) & (ij[:, 1] < n)
         occupied = np.zeros((n, n), dtype=bool)
         occupied[ij[inside, 1], ij[inside, 0]] = True
+        from scipy import ndimage
+
         clearance = ndimage.distance_transform_edt(~occupied, sampling=res)
         start = half * n + half
         # a robot already closer than the threshold may still use cells no worse than its own
@@ -177,6 +181,8 @@ class NavigationFunction:
         if 0 <= jx < n and 0 <= jy < n and free[jy * n + jx]:
             src[jy * n + jx] = 0.0
         data[self._n_cell_edges :] = src[self._src_cols]
+        from scipy.sparse.csgraph import dijkstra
+
         dist, pred = dijkstra(self._graph, directed=True, indices=nn, return_predecessors=True)
         field = dist[:nn] * res
         if not math.isfinite(field[start]):

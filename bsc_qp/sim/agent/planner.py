@@ -14,7 +14,7 @@ from .config import DWAConfig
 from .navfn import NavigationFunction
 from .recovery import Recovery
 from .rollout import ArcRollout
-from .route import RouteTracker, waypoints
+from .route import RouteTracker
 from .window import DynamicWindow
 
 __all__ = ["DWAAgent"]
@@ -127,7 +127,7 @@ class DWAAgent:
             pts = pts[np.isfinite(pts).all(axis=1)]
 
         # --- target: goal, route carrot, planner subgoal or escape point ----------
-        wps = waypoints((gx, gy), route)
+        wps = self.route.waypoints((gx, gy), route)
         self.route.advance(pose, wps)
         remaining_m = self.route.remaining(pose, wps)
         goal_dist_m = math.hypot(gx - pose.x, gy - pose.y)
@@ -142,12 +142,19 @@ class DWAAgent:
             out = self.recovery.command(pose, pts, *self._last_cmd)
             self._last_w = out.w
             return out
-        target = pose.to_local(np.array((tx, ty)))[0]
+        cos_t, sin_t = math.cos(pose.theta), math.sin(pose.theta)
+        dx, dy = tx - pose.x, ty - pose.y
+        target = np.array((cos_t * dx + sin_t * dy, -sin_t * dx + cos_t * dy))  # Pose2D.to_local, in scalars
         final_target = tx == gx and ty == gy
         seen = self.recovery.with_stuck_spots(pose, (tx, ty), pts)
         half = 0.5 * c.planner_window_m
-        dist_t = math.hypot(target[0], target[1])
-        sight = target * min(1.0, half / dist_t) if dist_t > 1e-9 else target
+        tgx, tgy = float(target[0]), float(target[1])
+        dist_t = math.hypot(tgx, tgy)
+        if dist_t > 1e-9:
+            f = min(1.0, half / dist_t)
+            sight: tuple[float, float] | np.ndarray = (tgx * f, tgy * f)
+        else:
+            sight = target
         nav = None
         if visible(sight, seen, self._sight_m):
             self.navfn.drop()
@@ -158,10 +165,11 @@ class DWAAgent:
                 final_target = False
 
         # --- dynamic window, arcs, clearance -------------------------------------------
-        V, W = self.window.samples(v_prev, w_prev, goal_dist_m if final_target else None)
-        if V.size == 0:
+        vs, ws, iv, iw = self.window.grid(v_prev, w_prev, goal_dist_m if final_target else None)
+        if iv.size == 0:
             return self.window.saturate(0.0, 0.0, v_prev, w_prev)
-        X, Y, TH = self.rollout.arcs(V, W)
+        V, W = vs[iv], ws[iw]
+        X, Y, TH = self.rollout.grid_arcs(vs, ws, iv, iw)
         clear = self.clearance(X, Y, pts)
         admissible = clear > self._safe_m
         if not admissible.any():

@@ -40,3 +40,21 @@ class ArcRollout:
         s_half = np.sin(0.5 * wt)
         Y = 2.0 * k * s_half * s_half
         return X, Y, wt[:, -1]
+
+    def grid_arcs(
+        self, vs: np.ndarray, ws: np.ndarray, iv: np.ndarray, iw: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`arcs` of the samples ``(vs[iv], ws[iw])`` of a dynamic-window grid, bit for bit.
+
+        Each element is the same expression as in :meth:`arcs`; only the sines, which depend on the yaw
+        rate and the time alone, are evaluated once per yaw-rate sample (``len(ws)`` rows instead of one
+        per sample) and gathered. Element-wise numpy functions do not depend on an element's position in
+        its array (``tests/test_sim_dwa_fast.py`` checks the whole result against :meth:`arcs`).
+        """
+        Wsu = np.where(np.abs(ws) < 1e-9, 1e-9, ws)
+        wtu = Wsu[:, None] * self.t
+        sin_u = np.sin(wtu)
+        half_u = np.sin(0.5 * wtu)
+        k = (vs[iv] / Wsu[iw])[:, None]
+        s_half = half_u[iw]
+        return k * sin_u[iw], 2.0 * k * s_half * s_half, wtu[iw, -1]

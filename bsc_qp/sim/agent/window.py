@@ -18,7 +18,25 @@ from ...kinematics import RobotModel
 from ...types import Twist
 from .config import DWAConfig
 
-__all__ = ["DynamicWindow"]
+__all__ = ["DynamicWindow", "linspace"]
+
+
+def linspace(start: float, stop: float, num: int) -> list[float]:
+    """``np.linspace(start, stop, num)`` as a list of floats, bit for bit (the same operations per element:
+    ``i * step + start``, or ``i / div * delta + start`` when the step underflows to 0, and the end exactly
+    ``stop``), without numpy's per-call overhead."""
+    start, stop = float(start), float(stop)
+    delta = stop - start
+    if num <= 1:  # numpy: no step, 0 * delta + start
+        return [0.0 * delta + start] if num == 1 else []
+    div = num - 1
+    step = delta / div
+    if step == 0.0:
+        out = [float(i) / div * delta + start for i in range(num)]
+    else:
+        out = [float(i) * step + start for i in range(num)]
+    out[-1] = stop
+    return out
 
 
 class DynamicWindow:
@@ -39,6 +57,10 @@ class DynamicWindow:
         self._Gv = np.ascontiguousarray(G[:, self._iv])[:, None]
         self._Gw = np.ascontiguousarray(G[:, self._iw])[:, None]
         self._h_vel = np.asarray(h, dtype=float)[:, None] + 1e-9
+        # the same rows shaped for the (v, w) grid (row, v sample, w sample), and the samples' grid indices
+        self._Gv3, self._Gw3, self._h_vel3 = self._Gv[:, :, None], self._Gw[:, :, None], self._h_vel[:, :, None]
+        self._iv_all = np.repeat(np.arange(config.samples_v), config.samples_w)
+        self._iw_all = np.tile(np.arange(config.samples_w), config.samples_v)
 
     def samples(self, v_prev: float, w_prev: float, goal_dist_m: float | None) -> tuple[np.ndarray, np.ndarray]:
         """Feasible (V, W) samples [m/s, rad/s] around the current command (both empty when none is).
@@ -48,6 +70,20 @@ class DynamicWindow:
             w_prev: Current yaw rate [rad/s].
             goal_dist_m: Distance to the final goal when it is the target [m] (caps the speed so the
                 robot can stop on it), else None.
+        """
+        vs, ws, iv, iw = self.grid(v_prev, w_prev, goal_dist_m)
+        return vs[iv], ws[iw]
+
+    def grid(
+        self, v_prev: float, w_prev: float, goal_dist_m: float | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The window as its axes and the feasible samples' indices: sample ``s`` is ``(vs[iv[s]], ws[iw[s]])``.
+
+        Same samples, in the same order, as :meth:`samples` (``V = repeat(vs)``, ``W = tile(ws)``, infeasible
+        ones dropped); the axes let the rollout compute each yaw rate's arc terms once.
+
+        Returns:
+            (vs (samples_v,) [m/s], ws (samples_w,) [rad/s], iv (S,), iw (S,) integer indices).
         """
         c = self.config
         robot = self.robot
@@ -62,16 +98,17 @@ class DynamicWindow:
             v_stop = math.sqrt(2.0 * robot.max_linear_accel * max(goal_dist_m - 0.5 * c.goal_tolerance_m, 0.0))
             v_hi = max(v_lo, min(v_hi, v_stop))
         w_lo, w_hi = max(-w_max, w0 - dw), min(w_max, w0 + dw)
-        vs = np.linspace(v_lo, v_hi, c.samples_v)
-        ws = np.linspace(w_lo, w_hi, c.samples_w)
+        vs = linspace(v_lo, v_hi, c.samples_v)
+        ws = linspace(w_lo, w_hi, c.samples_w)
         if w_lo < 0.0 < w_hi:
-            ws[np.argmin(np.abs(ws))] = 0.0
-        V = np.repeat(vs, c.samples_w)
-        W = np.tile(ws, c.samples_v)
-        feasible = np.all(self._Gv * V + self._Gw * W <= self._h_vel, axis=0)
-        if not feasible.all():
-            V, W = V[feasible], W[feasible]
-        return V, W
+            ws[min(range(len(ws)), key=lambda i: abs(ws[i]))] = 0.0  # first smallest, as np.argmin
+        vs_a, ws_a = np.array(vs), np.array(ws)
+        # the same products and sums per (row, sample) as G_v V + G_w W, on the (v, w) grid
+        g = self._Gv3 * vs_a[:, None] + self._Gw3 * ws_a
+        feasible = np.all(g <= self._h_vel3, axis=0).ravel()
+        if feasible.all():
+            return vs_a, ws_a, self._iv_all, self._iw_all
+        return vs_a, ws_a, self._iv_all[feasible], self._iw_all[feasible]
 
     def saturate(self, v: float, w: float, v_prev: float, w_prev: float) -> Twist:
         """(v, w) clipped to the speed, wheel-speed and acceleration limits from (v_prev, w_prev)."""

@@ -13,6 +13,14 @@ from .params import OperatorParams
 __all__ = ["SteeringNoise", "Joystick"]
 
 
+def _clip(x: float, limit: float) -> float:
+    """``float(np.clip(x, -limit, limit))`` for a scalar (NaN stays NaN), without numpy's overhead."""
+    x = float(x)
+    if x != x:
+        return x
+    return min(max(x, -limit), limit)
+
+
 class SteeringNoise:
     """Yaw-rate noise: an Ornstein-Uhlenbeck process (std ``steering_noise_rad_per_s``, time ``noise_correlation_s``).
 
@@ -67,18 +75,18 @@ class Joystick:
         robot = self.robot
         full_v = robot.max_linear
         full_w = robot.max_angular
-        fv = float(np.clip(v / full_v, -p.linear_saturation, p.linear_saturation))
-        fw = float(np.clip(w / full_w, -p.angular_saturation, p.angular_saturation))
+        fv = _clip(v / full_v, p.linear_saturation)
+        fw = _clip(w / full_w, p.angular_saturation)
         if abs(fv) < p.deadzone_fraction:
             fv = 0.0
         if abs(fw) < p.deadzone_fraction:
             fw = 0.0
         if p.linear_steps:
             fv = round(fv * p.linear_steps) / p.linear_steps
-            fv = float(np.clip(fv, -p.linear_saturation, p.linear_saturation))
+            fv = _clip(fv, p.linear_saturation)
         if p.angular_steps:
             fw = round(fw * p.angular_steps) / p.angular_steps
-            fw = float(np.clip(fw, -p.angular_saturation, p.angular_saturation))
+            fw = _clip(fw, p.angular_saturation)
         u = np.zeros(robot.n_u)
         u[self._iv] = fv * full_v
         u[self._iw] = fw * full_w

@@ -30,6 +30,13 @@ from .pursuit import RoutePursuit
 __all__ = ["Intent"]
 
 
+def _to_local(pose: Pose2D, x: float, y: float) -> tuple[float, float]:
+    """``pose.to_local`` of one point (the same scalar operations, without the arrays)."""
+    c, s = math.cos(pose.theta), math.sin(pose.theta)
+    dx, dy = x - pose.x, y - pose.y
+    return c * dx + s * dy, -s * dx + c * dy
+
+
 class Intent:
     """The intended (v [m/s], w [rad/s]) for one percept.
 
@@ -75,7 +82,7 @@ class Intent:
             return 0.0, 0.0
         self.arrived = False
         cx, cy = self.pursuit.carrot(i, s)
-        xl, yl = (float(v) for v in pose.to_local(np.array((cx, cy)))[0])
+        xl, yl = _to_local(pose, cx, cy)
         ell2 = xl * xl + yl * yl
         heading_err = math.atan2(yl, xl)
         turn_rate = p.max_turn_rate_fraction * robot.max_angular
@@ -88,7 +95,7 @@ class Intent:
         waiting = False
         if seen_pose is not None and p.wait_fraction > 0.0:
             # move and wait: enough rotation is on its way to close the heading error it sees
-            ex, ey = seen_pose.to_local(np.array((cx, cy)))[0]
+            ex, ey = _to_local(seen_pose, cx, cy)
             seen_err = math.atan2(ey, ex)
             waiting = unseen_rad * heading_err > 0.0 and abs(unseen_rad) >= p.wait_fraction * abs(seen_err)
         if abs(heading_err) > p.turn_in_place_rad:
@@ -107,24 +114,31 @@ class Intent:
         """Obstacles close ahead: slow down, and steer away from the more urgent side."""
         p = self.params
         robot = self.robot
-        fin = np.isfinite(pts).all(axis=1)
-        ahead = pts[fin & (pts[:, 0] > 0.0)]
-        if len(ahead):
-            ahead = ahead[np.abs(ahead[:, 1]) < robot.radius + p.slowdown_distance_m]
+        # finite points ahead within the slowdown band sideways (one mask: the same points, in order)
+        keep = pts[:, 0] > 0.0
+        if not np.isfinite(pts).all():
+            keep &= np.isfinite(pts).all(axis=1)
+        keep &= np.abs(pts[:, 1]) < robot.radius + p.slowdown_distance_m
+        ahead = pts[keep]
         if not len(ahead):
             return v, w
-        rng_m = np.hypot(ahead[:, 0], ahead[:, 1])
+        ax, ay = ahead[:, 0], ahead[:, 1]
+        rng_m = np.hypot(ax, ay)
         clear = rng_m - robot.radius
         # urgency: 1 at contact, 0 at the slowdown distance, times cos(bearing) so that walls
         # alongside do not push (a corridor centres the robot instead of bouncing it)
-        urgency = np.clip(1.0 - clear / p.slowdown_distance_m, 0.0, 1.0) * ahead[:, 0] / np.maximum(rng_m, 1e-9)
-        left = ahead[:, 1] > 0.0
-        u_left = float(urgency[left].max()) if left.any() else 0.0
-        u_right = float(urgency[~left].max()) if (~left).any() else 0.0
+        u = 1.0 - clear / p.slowdown_distance_m
+        np.maximum(u, 0.0, out=u)  # np.clip(u, 0, 1), without its overhead
+        np.minimum(u, 1.0, out=u)
+        urgency = u * ax / np.maximum(rng_m, 1e-9)
+        # largest urgency per side (0 for a side without points; every urgency is >= 0)
+        left = ay > 0.0
+        u_left = float(np.where(left, urgency, 0.0).max())
+        u_right = float(np.where(left, 0.0, urgency).max())
         # speed scaling only for points in the swept corridor (footprint + 5 cm): gap ahead of the
         # footprint's front edge at that lateral offset
         half_w = robot.radius + 0.05
-        corridor = np.abs(ahead[:, 1]) < half_w
+        corridor = np.abs(ay) < half_w
         f = 1.0
         front = math.inf
         if corridor.any():

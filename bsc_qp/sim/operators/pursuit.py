@@ -36,6 +36,9 @@ class RoutePursuit:
         self.waypoints = wps
         self.lookahead_m = lookahead_m
         self._seg_len = np.hypot(*np.diff(wps, axis=0).T) if len(wps) > 1 else np.zeros(0)
+        # the same values as Python floats for the per-tick scalar arithmetic (identical results, less overhead)
+        self._wl: list[tuple[float, float]] = [(float(x), float(y)) for x, y in wps.tolist()]
+        self._ll: list[float] = [float(v) for v in self._seg_len.tolist()]
         self.reset()
 
     def reset(self) -> None:
@@ -44,39 +47,40 @@ class RoutePursuit:
 
     def progress(self, x: float, y: float) -> tuple[int, float]:
         """Segment index and arc position on it [m] of the robot's projection (never goes back)."""
-        wps = self.waypoints
+        wps = self._wl
+        seg_len = self._ll
         if len(wps) == 1:
             return 0, 0.0
         best_i, best_s, best_d = self._seg, 0.0, math.inf
         for i in range(self._seg, min(self._seg + 3, len(wps) - 1)):
             ax, ay = wps[i]
-            L = self._seg_len[i]
+            L = seg_len[i]
             if L < 1e-9:
                 s, d = 0.0, math.hypot(x - ax, y - ay)
             else:
-                ux, uy = (wps[i + 1, 0] - ax) / L, (wps[i + 1, 1] - ay) / L
+                ux, uy = (wps[i + 1][0] - ax) / L, (wps[i + 1][1] - ay) / L
                 s = min(max((x - ax) * ux + (y - ay) * uy, 0.0), L)
                 d = math.hypot(x - ax - s * ux, y - ay - s * uy)
             if d < best_d - 1e-9:
                 best_i, best_s, best_d = i, s, d
         # a segment whose end has been reached is done
-        while best_i < len(wps) - 2 and best_s >= self._seg_len[best_i] - 1e-9:
+        while best_i < len(wps) - 2 and best_s >= seg_len[best_i] - 1e-9:
             best_i, best_s = best_i + 1, 0.0
         self._seg = best_i
         return best_i, best_s
 
     def carrot(self, i: int, s: float) -> tuple[float, float]:
         """Point ``lookahead_m`` along the route from segment ``i`` at ``s`` (the last waypoint at most)."""
-        wps = self.waypoints
+        wps = self._wl
         if len(wps) == 1:
-            return float(wps[0, 0]), float(wps[0, 1])
+            return wps[0]
         left = self.lookahead_m
         while i < len(wps) - 1:
-            L = self._seg_len[i]
+            L = self._ll[i]
             if s + left <= L or i == len(wps) - 2:
                 f = min(s + left, L) / L if L > 1e-9 else 1.0
                 a, b = wps[i], wps[i + 1]
                 return float(a[0] + f * (b[0] - a[0])), float(a[1] + f * (b[1] - a[1]))
             left -= L - s
             i, s = i + 1, 0.0
-        return float(wps[-1, 0]), float(wps[-1, 1])
+        return wps[-1]
