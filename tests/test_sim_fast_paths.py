@@ -376,3 +376,22 @@ def test_operator_avoidance_matches_the_previous_one() -> None:
         args = (float(rng.uniform(0, 1)), float(rng.uniform(-1, 1)), pts, float(rng.uniform(-1, 1)), 1.5,
                 float(rng.uniform(0.3, 1)), bool(rng.random() < 0.3))
         assert same(intent._avoid(*args), ref_avoid(intent, *args))
+
+
+def test_distance_field_at_cells_is_scipy_edt_bit_for_bit() -> None:
+    from scipy import ndimage
+
+    from bsc_qp.sim.agent.clearance import _edt_at
+
+    rng = np.random.default_rng(7)
+    for k in range(60):
+        ny, nx = int(rng.integers(5, 70)), int(rng.integers(5, 70))
+        free = rng.random((ny, nx)) > float(rng.choice([0.01, 0.05, 0.3]))
+        free[rng.integers(0, ny), rng.integers(0, nx)] = False
+        if k % 5 == 0:  # a ring of cells: many equidistant nearest cells (ties)
+            yy, xx = np.mgrid[:ny, :nx]
+            free = np.abs(np.hypot(yy - ny / 2, xx - nx / 2) - min(ny, nx) / 3) > 0.5
+        res = float(rng.choice([0.05, 0.1, 0.037]))
+        iy = rng.integers(0, ny, size=(30, 19))
+        ix = rng.integers(0, nx, size=(30, 19))
+        assert same(_edt_at(free, res, iy, ix), ndimage.distance_transform_edt(free, sampling=res)[iy, ix])

@@ -80,10 +80,7 @@ class ArcClearance:
         free[np.rint((near[:, 1] - y_lo) / res).astype(np.intp), np.rint((near[:, 0] - x_lo) / res).astype(np.intp)] = (
             False
         )
-        from scipy import ndimage  # lazily: ~0.1 s to import, and only the grid path needs it
-
-        field = ndimage.distance_transform_edt(free, sampling=res)
-        F = field[np.rint((Y - y_lo) / res).astype(np.intp), np.rint((X - x_lo) / res).astype(np.intp)]
+        F = _edt_at(free, res, np.rint((Y - y_lo) / res).astype(np.intp), np.rint((X - x_lo) / res).astype(np.intp))
         err = self._grid_err_m
         lower = F - err
         # steps the grid cannot decide (true distance within +-err of the threshold) get an exact check
@@ -109,6 +106,27 @@ class ArcClearance:
             np.minimum.at(ex_min, ia, exact)
             clear = np.minimum(clear, ex_min)
         return clear
+
+
+def _edt_at(free: np.ndarray, res: float, iy: np.ndarray, ix: np.ndarray) -> np.ndarray:
+    """``scipy.ndimage.distance_transform_edt(free, sampling=res)[iy, ix]``, bit for bit, computing the
+    distances only at the cells asked for.
+
+    scipy computes the nearest occupied cell of every cell (its feature transform), then each distance as
+    ``sqrt(((fy - y) * res)**2 + ((fx - x) * res)**2)`` from the integer offsets; the same expression at the
+    queried cells alone gives the same floats without the whole-grid passes.
+    """
+    from scipy import ndimage  # lazily: ~0.1 s to import, and only the grid path needs it
+
+    ft = ndimage.distance_transform_edt(free, sampling=res, return_distances=False, return_indices=True)
+    dy = (ft[0][iy, ix] - iy).astype(np.float64)
+    dx = (ft[1][iy, ix] - ix).astype(np.float64)
+    dy *= res
+    dx *= res
+    dy *= dy
+    dx *= dx
+    dy += dx
+    return np.sqrt(dy, out=dy)
 
 
 def visible(p_robot: np.ndarray, pts: np.ndarray, clear_m: float) -> bool:
