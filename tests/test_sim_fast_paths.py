@@ -395,3 +395,47 @@ def test_distance_field_at_cells_is_scipy_edt_bit_for_bit() -> None:
         iy = rng.integers(0, ny, size=(30, 19))
         ix = rng.integers(0, nx, size=(30, 19))
         assert same(_edt_at(free, res, iy, ix), ndimage.distance_transform_edt(free, sampling=res)[iy, ix])
+
+
+def ref_cost(self, V, W, X, Y, TH, clear, target, final_target, goal_dist_m, nav_lookup):
+    """The previous DWAAgent._cost."""
+    c = self.config
+    robot = self.robot
+    v_max, w_max = float(robot.max_linear), float(robot.max_angular)
+    ex, ey = X[:, -1], Y[:, -1]
+    dxt, dyt = target[0] - ex, target[1] - ey
+    dist_end = np.hypot(dxt, dyt)
+    if final_target:
+        dist_end = np.sqrt(np.min((X - target[0]) ** 2 + (Y - target[1]) ** 2, axis=1))
+    progress = dist_end if nav_lookup is None else nav_lookup(ex, ey)
+    err = np.arctan2(dyt, dxt) - TH
+    head = np.abs((err + math.pi) % (2.0 * math.pi) - math.pi)
+    head *= np.minimum(1.0, dist_end / self._safe_m)
+    need = math.atan2(target[1], target[0])
+    stop_rot = W * c.dt + W * np.abs(W) / (2.0 * robot.max_angular_accel)
+    overshoot = np.maximum(0.0, math.copysign(1.0, need) * stop_rot - abs(need))
+    cost = (c.weight_heading / math.pi) * (head + overshoot)
+    cost += (c.weight_distance / max(self.rollout.reach_m, 1e-6)) * progress
+    margin_left = np.minimum(clear - self._safe_m, c.clearance_cap_m)
+    cost += (c.weight_clearance / c.clearance_cap_m) * (c.clearance_cap_m - margin_left)
+    speed_scale = min(1.0, goal_dist_m / c.slowdown_m) if final_target else 1.0
+    cost += (c.weight_speed * speed_scale / v_max) * (v_max - V)
+    if abs(self._last_w) > 0.05 * w_max:
+        cost += c.weight_oscillation * (W * self._last_w < 0.0)
+    return cost
+
+
+def test_dwa_cost_matches_the_previous_one() -> None:
+    from bsc_qp.sim.agent import DWAAgent
+
+    rng = np.random.default_rng(8)
+    agent = DWAAgent(DifferentialDrive.turtlebot2(), DWAConfig())
+    for k in range(300):
+        vs, ws, iv, iw = agent.window.grid(float(rng.uniform(0, 0.7)), float(rng.uniform(-3, 3)), None)
+        V, W = vs[iv], ws[iw]
+        X, Y, TH = agent.rollout.grid_arcs(vs, ws, iv, iw)
+        clear = rng.uniform(0.0, 1.0, size=len(V))
+        target = rng.normal(0, 2, size=2) if k % 9 else np.array([0.0, 0.0])
+        agent._last_w = float(rng.choice([0.0, 0.5, -1.0]))
+        args = (V, W, X, Y, TH, clear, target, bool(k % 2), float(rng.uniform(0, 3)), None)
+        assert same(agent._cost(*args), ref_cost(agent, *args))

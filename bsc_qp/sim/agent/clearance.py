@@ -83,10 +83,12 @@ class ArcClearance:
         F = _edt_at(free, res, np.rint((Y - y_lo) / res).astype(np.intp), np.rint((X - x_lo) / res).astype(np.intp))
         err = self._grid_err_m
         lower = F - err
-        # steps the grid cannot decide (true distance within +-err of the threshold) get an exact check
-        border = (lower <= safe_m) & (F + err > safe_m)
-        definite = (F + err <= safe_m).any(axis=1)
-        border &= ~definite[:, None]
+        # steps the grid cannot decide (true distance within +-err of the threshold) get an exact check,
+        # unless a step of the same arc is definitely inside (F + err <= safe_m: F is never NaN)
+        maybe_out = F + err > safe_m
+        border = lower <= safe_m
+        border &= maybe_out
+        border &= maybe_out.all(axis=1)[:, None]
         clear = np.where(border, np.inf, lower).min(axis=1)
         if border.any():
             ia, ik = np.nonzero(border)
@@ -119,8 +121,11 @@ def _edt_at(free: np.ndarray, res: float, iy: np.ndarray, ix: np.ndarray) -> np.
     from scipy import ndimage  # lazily: ~0.1 s to import, and only the grid path needs it
 
     ft = ndimage.distance_transform_edt(free, sampling=res, return_distances=False, return_indices=True)
-    dy = (ft[0][iy, ix] - iy).astype(np.float64)
-    dx = (ft[1][iy, ix] - ix).astype(np.float64)
+    flat = iy * free.shape[1]
+    flat += ix
+    ft = ft.reshape(2, -1)
+    dy = (ft[0].take(flat) - iy).astype(np.float64)
+    dx = (ft[1].take(flat) - ix).astype(np.float64)
     dy *= res
     dx *= res
     dy *= dy

@@ -201,17 +201,25 @@ class DWAAgent:
         c = self.config
         robot = self.robot
         v_max, w_max = float(robot.max_linear), float(robot.max_angular)
+        tx, ty = float(target[0]), float(target[1])
         ex, ey = X[:, -1], Y[:, -1]
-        dxt, dyt = target[0] - ex, target[1] - ey
-        dist_end = np.hypot(dxt, dyt)
+        dxt, dyt = tx - ex, ty - ey
         if final_target:  # closest approach: an arc through the goal is as good as one ending on it
-            dist_end = np.sqrt(np.min((X - target[0]) ** 2 + (Y - target[1]) ** 2, axis=1))
+            ddx, ddy = X - tx, Y - ty
+            ddx *= ddx
+            ddy *= ddy
+            ddx += ddy
+            dist_end = np.sqrt(ddx.min(axis=1))
+        else:
+            dist_end = np.hypot(dxt, dyt)
         progress = dist_end if nav_lookup is None else nav_lookup(ex, ey)
-        err = np.arctan2(dyt, dxt) - TH
-        head = np.abs((err + math.pi) % (2.0 * math.pi) - math.pi)
+        err = np.arctan2(dyt, dxt)
+        err -= TH
+        err += math.pi
+        head = np.abs(np.remainder(err, 2.0 * math.pi, out=err) - math.pi)
         head *= np.minimum(1.0, dist_end / self._safe_m)  # meaningless once the arc ends on the target
         # rotation still to come when braking from w at the angular-acceleration limit
-        need = math.atan2(target[1], target[0])
+        need = math.atan2(ty, tx)
         stop_rot = W * c.dt + W * np.abs(W) / (2.0 * robot.max_angular_accel)
         overshoot = np.maximum(0.0, math.copysign(1.0, need) * stop_rot - abs(need))
         cost = (c.weight_heading / math.pi) * (head + overshoot)
