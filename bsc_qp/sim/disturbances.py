@@ -182,6 +182,12 @@ class VisualDelay:
         return self._first if got is None else got[0]
 
 
+def _to_world(x0: float, y0: float, theta: float, px: float, py: float) -> tuple[float, float]:
+    """``Pose2D(x0, y0, theta).to_world`` of one point, the same scalar operations without the arrays."""
+    c, s = math.cos(theta), math.sin(theta)
+    return float(x0 + c * px - s * py), float(y0 + s * px + c * py)
+
+
 class OdometryDrift:
     r"""The paper's drift: the odometry frame rotates relative to the map at a constant rate.
 
@@ -216,9 +222,9 @@ class OdometryDrift:
         if phi == 0.0:
             return true_pose
         # p_odom = s + R(phi) (p - s): the start pose turned by phi, applied to the offset from the start
-        offset = np.array([[true_pose.x - self.start.x, true_pose.y - self.start.y]])
-        x, y = Pose2D(self.start.x, self.start.y, phi).to_world(offset)[0]
-        return Pose2D(float(x), float(y), true_pose.theta + phi)
+        ox, oy = true_pose.x - self.start.x, true_pose.y - self.start.y
+        x, y = _to_world(self.start.x, self.start.y, phi, ox, oy)
+        return Pose2D(x, y, true_pose.theta + phi)
 
 
 class GyroBiasDrift:
@@ -264,11 +270,13 @@ class GyroBiasDrift:
             raise ConfigurationError("t", t, f"odometry reads must be in time order (last {self._t} s)")
         prev = self._last_true
         # the true motion as a chord in the previous body frame, applied along the odometry's own heading
-        fwd, lat = prev.to_local(np.array((true_pose.x, true_pose.y)))[0]
+        c, s = math.cos(prev.theta), math.sin(prev.theta)
+        dx, dy = true_pose.x - prev.x, true_pose.y - prev.y
+        fwd, lat = c * dx + s * dy, -s * dx + c * dy  # prev.to_local, in scalars
         dth = true_pose.theta - prev.theta
         o = self._odom
-        x, y = o.to_world(np.array((fwd, lat)))[0]
-        self._odom = Pose2D(float(x), float(y), o.theta + dth + self.drift_rad_per_s * (t - self._t))
+        x, y = _to_world(o.x, o.y, o.theta, fwd, lat)
+        self._odom = Pose2D(x, y, o.theta + dth + self.drift_rad_per_s * (t - self._t))
         self._last_true = true_pose
         self._t = t
         return self._odom

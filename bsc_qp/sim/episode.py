@@ -120,7 +120,8 @@ class Episode:
         self.goal = (float(scen.goal[0]), float(scen.goal[1]))  # map coordinates, read as odometry by the robot
         self.route = tuple((float(x), float(y)) for x, y in scen.route)
         line = scen.finish.line
-        self._line = None if line is None else (np.asarray(line[0]), np.asarray(line[1]))
+        self._line = None if line is None else ((float(line[0][0]), float(line[0][1])),
+                                                 (float(line[1][0]), float(line[1][1])))
         self.observers = tuple(observers)
         # off by default; on: the agent and the controller navigate on the drift-corrected pose.
         # The ``adaptive`` alpha law comes with it: the recommended combination (README, "Alpha laws").
@@ -231,7 +232,7 @@ class Episode:
     def _reached(self, xy: tuple[float, float]) -> bool:
         """The scenario's finish rule on the true position after this tick's physics."""
         if self.scenario.finish.kind == "line" and self._line is not None:
-            return bool(segments_cross(np.asarray(self._prev_xy), np.asarray(xy), self._line[0], self._line[1]))
+            return segments_cross(self._prev_xy, xy, self._line[0], self._line[1])
         return math.hypot(xy[0] - self.goal[0], xy[1] - self.goal[1]) <= self.scenario.goal_radius_m
 
     def record(self) -> EpisodeRecord:

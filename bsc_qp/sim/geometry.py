@@ -6,6 +6,8 @@ frame in the simulator).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 __all__ = [
@@ -76,13 +78,17 @@ def box_edges(center: tuple[float, float], size: tuple[float, float], angle: flo
     return c, np.roll(c, -1, axis=0)
 
 
-def segments_cross(p0: np.ndarray, p1: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
-    """True when segment ``p0``-``p1`` intersects segment ``a``-``b`` (touching counts)."""
+def segments_cross(p0: Sequence[float], p1: Sequence[float], a: Sequence[float], b: Sequence[float]) -> bool:
+    """True when segment ``p0``-``p1`` intersects segment ``a``-``b`` (touching counts).
 
-    def orient(u: np.ndarray, v: np.ndarray, w: np.ndarray) -> float:
-        return float((v[0] - u[0]) * (w[1] - u[1]) - (v[1] - u[1]) * (w[0] - u[0]))
+    Points are (x, y) pairs (arrays or tuples); the orientations are computed in Python floats (the same
+    IEEE operations as on numpy scalars, without their overhead).
+    """
+    (x0, y0), (x1, y1), (ax, ay), (bx, by) = ((float(q[0]), float(q[1])) for q in (p0, p1, a, b))
 
-    p0, p1, a, b = (np.asarray(x, float) for x in (p0, p1, a, b))
-    d1, d2 = orient(a, b, p0), orient(a, b, p1)
-    d3, d4 = orient(p0, p1, a), orient(p0, p1, b)
+    def orient(ux: float, uy: float, vx: float, vy: float, wx: float, wy: float) -> float:
+        return (vx - ux) * (wy - uy) - (vy - uy) * (wx - ux)
+
+    d1, d2 = orient(ax, ay, bx, by, x0, y0), orient(ax, ay, bx, by, x1, y1)
+    d3, d4 = orient(x0, y0, x1, y1, ax, ay), orient(x0, y0, x1, y1, bx, by)
     return (d1 * d2 <= 0.0) and (d3 * d4 <= 0.0) and not (d1 == d2 == 0.0)

@@ -41,6 +41,9 @@ PERSON_TYPE = 3
 _CAT_ROBOT = 0b001
 _CAT_STATIC = 0b010
 _CAT_PERSON = 0b100
+#: pymunk.Body's velocity setters, called directly in the per-substep velocity callback
+_SET_VELOCITY = pymunk.Body.velocity.fset
+_SET_ANGULAR_VELOCITY = pymunk.Body.angular_velocity.fset
 
 
 @dataclass
@@ -260,8 +263,9 @@ class World:
         # Called by pymunk in its velocity phase, *before* the contact solver: the wheels
         # ask for the tracked twist, then contacts correct it, then positions integrate.
         th = body.angle
-        body.velocity = (self._v * math.cos(th), self._v * math.sin(th))
-        body.angular_velocity = self._w
+        # the properties' setters themselves: the same calls without pymunk's __setattr__ hook (~1 us each)
+        _SET_VELOCITY(body, (self._v * math.cos(th), self._v * math.sin(th)))
+        _SET_ANGULAR_VELOCITY(body, self._w)
 
     def robot_pose(self) -> Pose2D:
         """True robot pose (map frame)."""
