@@ -159,7 +159,7 @@ class BlendedQPController(SharedController):
         deflected = None
         if self.deflection is not None:
             reference, deflected = self.deflection.shape(reference, inputs.obstacles_in_robot, self.robot.radius,
-                                                         self.robot.max_angular)
+                                                         self.robot.max_angular, inputs.dt)
         ctx = TickContext(self.robot, inputs, operator, autonomy, alpha, reference, self._u_prev)
         return ctx, self._qp.fill(ctx), deflected
 
@@ -195,14 +195,14 @@ class BlendedQPController(SharedController):
             a = self._alpha(inp, op, ag)
         else:
             a = self._alpha_value(alpha)
-        side = self.deflection.side if self.deflection is not None else 0
+        saved = self.deflection.state() if self.deflection is not None else None
         ctx, reports, _ = self._build(inp, op, ag, a, self._blend(op, ag, a))
-        if self.deflection is not None:
-            self.deflection.side = side  # build_qp leaves the controller's state as it was
+        if self.deflection is not None and saved is not None:
+            self.deflection.restore(saved)  # build_qp leaves the controller's state as it was
         return self._qp.problem(ctx, reports)
 
     def reset(self, command: Twist | None = None) -> None:
-        """As :meth:`SharedController.reset`, and forget the deflection's side."""
+        """As :meth:`SharedController.reset`, and forget the deflection's state."""
         super().reset(command)
         if self.deflection is not None:
             self.deflection.reset()

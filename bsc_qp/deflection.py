@@ -18,16 +18,19 @@ along straight lines at ``n_headings`` headings :math:`\phi` in
 :math:`[-\phi_{max}, \phi_{max}]` of the robot frame and measures the free distance
 :math:`f(\phi)` to the first obstacle point. The command's own direction is
 :math:`\phi_c = \mathrm{clip}(w\,T, \pm\phi_{max})` (where its turn points the robot
-after the look-ahead time T). When the command drives forward (v above
-``trigger_speed_m_s``) and :math:`f(\phi_c)` is shorter than the distance it asks to
-cover, :math:`d = \max(d_{min}, v\,T)`, the reference's yaw rate is replaced by
+after the look-ahead time T). The command is *held* while it drives forward (v above
+``trigger_speed_m_s``) and :math:`f(\phi_c)` is below ``hold_m`` (0.15 m: the barrier
+then lets almost nothing through). Once it has been held for ``hold_s`` (0.5 s: an
+operator who steers round the obstacle in time is never overridden; one whose
+correction is late by the latency is), the reference's yaw rate is replaced by
 :math:`w = \mathrm{clip}(\phi^* / T_{turn}, \pm w_{max})`, with :math:`\phi^*` the free
-heading (:math:`f \ge d`) nearest :math:`\phi_c`; the forward speed is left as it is
-(the barrier slows it while the robot still faces the obstacle). The side of a
-deflection is kept while it lasts unless the other side is nearer by more than
-``side_hysteresis_rad``, so a symmetric obstacle does not make it chatter. When no
-heading is free, or the command is slow, stopping or reversing, the reference
-passes unchanged.
+heading nearest :math:`\phi_c` (one with :math:`f \ge d = \max(d_{min}, v\,T)`, the travel
+the command asks for); the forward speed is left as it is (the barrier slows it while
+the robot still faces the obstacle). The deflection ends as soon as the command's own
+direction offers that travel again. Its side is kept while it lasts unless the other
+side is nearer by more than ``side_hysteresis_rad``, so a symmetric obstacle does not
+make it chatter. When no heading is free, or the command is slow, stopping or
+reversing, the reference passes unchanged.
 
 The deflection only reshapes the reference the QP tracks; the barrier, the limits
 and the nonholonomic constraint still bound the command, so it cannot make the
@@ -79,16 +82,22 @@ def free_distances(points: np.ndarray, headings: np.ndarray, radius_m: float, ma
 
 
 class ObstacleDeflection:
-    """Reference shaping that turns a blocked forward command toward the nearest free heading.
+    r"""Reference shaping that turns a held forward command toward the nearest free heading.
 
     See the module docstring for the rule. Use it with
     ``BlendedQPController(robot, deflection=ObstacleDeflection())``; on its own,
-    :meth:`shape` maps (reference, obstacle points) to the shaped reference.
+    :meth:`shape` maps (reference, obstacle points, dt) to the shaped reference.
 
     Args:
-        lookahead_s: T: the command's direction is where its turn points after T, and it asks
-            for :math:`v\\,T` of free travel [s].
-        min_free_m: d_min: free travel always asked for [m].
+        lookahead_s: T: the command's direction is where its turn points after T, and a free heading
+            must offer :math:`\max(d_{min}, v\,T)` of travel [s].
+        min_free_m: d_min: free travel a heading must offer at least [m].
+        hold_m: The command counts as *held* while its own direction has less free travel than this [m]
+            (the barrier then lets almost nothing through: at the default decay rate of a Jackal,
+            1.8 1/s, at most ~0.2 m/s).
+        hold_s: A deflection starts only after the command has been held this long [s]: an operator
+            who steers round the obstacle in time is never overridden; one whose correction is late
+            by the latency is.
         turn_time_s: T_turn: a deflection turns the robot to the free heading in about this time [s].
         trigger_speed_m_s: Commands slower than this (or reversing) are never deflected [m/s].
         max_offset_rad: phi_max: headings searched on each side of straight ahead [rad] (<= pi).
@@ -102,6 +111,8 @@ class ObstacleDeflection:
         *,
         lookahead_s: float = 1.0,
         min_free_m: float = 0.3,
+        hold_m: float = 0.15,
+        hold_s: float = 0.5,
         turn_time_s: float = 0.5,
         trigger_speed_m_s: float = 0.1,
         max_offset_rad: float = math.pi / 2,
@@ -111,6 +122,10 @@ class ObstacleDeflection:
     ) -> None:
         self.lookahead_s = positive("lookahead_s", lookahead_s)
         self.min_free_m = positive("min_free_m", min_free_m)
+        self.hold_m = positive("hold_m", hold_m)
+        if self.hold_m > self.min_free_m:
+            raise ConfigurationError("hold_m", hold_m, f"must be <= min_free_m ({min_free_m!r})")
+        self.hold_s = nonnegative("hold_s", hold_s)
         self.turn_time_s = positive("turn_time_s", turn_time_s)
         self.trigger_speed_m_s = nonnegative("trigger_speed_m_s", trigger_speed_m_s)
         self.max_offset_rad = positive("max_offset_rad", max_offset_rad)
@@ -126,37 +141,52 @@ class ObstacleDeflection:
         self.reset()
 
     def reset(self) -> None:
-        """Forget the side of the current deflection."""
+        """Forget the state: not held, no deflection in progress."""
+        self.held_s = 0.0
+        self.active = False
         self.side = 0  # +1 left, -1 right, 0 none
 
-    def shape(self, reference: Twist, points: np.ndarray, radius_m: float,
-              max_angular_rad_s: float) -> tuple[Twist, dict[str, Any]]:
-        """The shaped reference and a report (``active``, ``heading_rad``, ``free_m``, ``needed_m``).
+    def state(self) -> dict[str, Any]:
+        """The state as a dict (``held_s``, ``active``, ``side``)."""
+        return {"held_s": self.held_s, "active": self.active, "side": self.side}
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Put back a state taken with :meth:`state`."""
+        self.held_s, self.active, self.side = float(state["held_s"]), bool(state["active"]), int(state["side"])
+
+    def shape(self, reference: Twist, points: np.ndarray, radius_m: float, max_angular_rad_s: float,
+              dt: float) -> tuple[Twist, dict[str, Any]]:
+        """The shaped reference and a report (``active``; with a forward command also ``free_m``,
+        ``needed_m``, ``held_s``; while deflecting ``heading_rad``).
 
         Args:
             reference: The blended reference [m/s, rad/s].
             points: Obstacle points (N, 2) [m], robot frame (checked finite by the controller).
             radius_m: The robot's radius [m] (the margin is added).
             max_angular_rad_s: The robot's yaw-rate limit [rad/s].
+            dt: Time since the previous call [s] (the control period).
         """
         report: dict[str, Any] = {"active": False}
         v = reference.v
         if not v > self.trigger_speed_m_s or len(points) == 0:
-            self.side = 0
+            self.reset()
             return reference, report
         need = max(self.min_free_m, v * self.lookahead_s)
         r = radius_m + self.margin_m
         near = points[np.einsum("ij,ij->i", points, points) < (need + r) ** 2]
         phi_c = min(self.max_offset_rad, max(-self.max_offset_rad, reference.w * self.lookahead_s))
-        own = free_distances(near, np.array([phi_c]), r, need)[0]
-        report.update(free_m=float(own), needed_m=float(need))
-        if own >= need:
-            self.side = 0
+        own = float(free_distances(near, np.array([phi_c]), r, need)[0])
+        if self.active and own >= need:  # the command's own way is open again: hand it back
+            self.reset()
+        elif not self.active:
+            self.held_s = self.held_s + dt if own < self.hold_m else 0.0
+            self.active = self.held_s >= self.hold_s and self.held_s > 0.0
+        report.update(free_m=own, needed_m=need, held_s=self.held_s)
+        if not self.active:
             return reference, report
         free = free_distances(near, self.headings, r, need)
         ok = free >= need
-        if not ok.any():
-            self.side = 0
+        if not ok.any():  # boxed in: nothing to turn to, the barrier holds the robot
             return reference, report
         cost = np.abs(self.headings - phi_c)
         if self.side != 0:  # keep the side of the deflection in progress unless the other is much nearer

@@ -47,39 +47,59 @@ def test_free_distances_match_a_brute_force_march() -> None:
     assert np.all(free_distances(np.zeros((0, 2)), headings, 0.38, 1.5) == 1.5)
 
 
-def test_a_command_into_a_wall_is_turned_along_it_and_a_free_one_is_not() -> None:
+def hold(d: ObstacleDeflection, ref: Twist, pts: np.ndarray, seconds: float) -> list[tuple[Twist, dict]]:
+    return [d.shape(ref, pts, 0.33, 2.0, DT) for _ in range(int(round(seconds / DT)))]
+
+
+def test_a_command_held_against_a_wall_is_turned_along_it_after_hold_s() -> None:
     d = ObstacleDeflection()
-    # robot 0.12 m below a wall (footprint edge to wall), heading 0.5 rad toward it
+    # robot 0.07 m below a wall (footprint edge to wall), heading 0.5 rad toward it
     pose = Pose2D(0.0, 0.0, 0.5)
-    pts = to_robot(wall(0.45), pose)
+    pts = to_robot(wall(0.40), pose)
     ref = Twist(0.5, 0.0)
-    out, rep = d.shape(ref, pts, 0.33, 2.0)
-    assert rep["active"] and rep["free_m"] < rep["needed_m"]
-    assert out.w < -0.3 and out.v == ref.v  # turned right, away from the wall; speed left to the barrier
+    out = hold(d, ref, pts, 1.0)
+    first = next(i for i, (_, rep) in enumerate(out) if rep["active"]) * DT
+    assert first == pytest.approx(d.hold_s, abs=1.5 * DT)  # not before the hold time
+    assert all(o == ref for o, _ in out[: int(round(first / DT))])
+    tw, rep = out[-1]
+    assert rep["free_m"] < d.hold_m and tw.w < -0.3 and tw.v == ref.v  # turned right, away from the wall
     assert d.side == -1
-    # the same command with the wall far away is not touched
+    # the same command with the wall far away, or one that is only near it for a moment, is not touched
     far = to_robot(wall(5.0), pose)
-    out2, rep2 = ObstacleDeflection().shape(ref, far, 0.33, 2.0)
-    assert out2 == ref and not rep2["active"]
+    assert all(o == ref and not rep["active"] for o, rep in hold(ObstacleDeflection(), ref, far, 1.0))
+    d2 = ObstacleDeflection()
+    for _ in range(5):
+        assert all(not rep["active"] for _, rep in hold(d2, ref, pts, 0.3))
+        hold(d2, ref, far, 0.1)
+
+
+def test_the_deflection_ends_when_the_command_s_own_way_is_open() -> None:
+    d = ObstacleDeflection()
+    pose = Pose2D(0.0, 0.0, 0.5)
+    hold(d, Twist(0.5, 0.0), to_robot(wall(0.40), pose), 1.0)
+    assert d.active
+    open_pose = Pose2D(0.0, 0.0, 0.0)  # now parallel to the wall: straight ahead is free
+    tw, rep = d.shape(Twist(0.5, 0.0), to_robot(wall(0.40), open_pose), 0.33, 2.0, DT)
+    assert tw == Twist(0.5, 0.0) and not rep["active"] and not d.active
 
 
 def test_slow_reversing_or_boxed_in_commands_pass_unchanged() -> None:
     pose = Pose2D(0.0, 0.0, 0.5)
-    pts = to_robot(wall(0.45), pose)
+    pts = to_robot(wall(0.40), pose)
     for ref in (Twist(0.05, 0.0), Twist(0.0, 0.4), Twist(-0.3, 0.0)):
-        out, rep = ObstacleDeflection().shape(ref, pts, 0.33, 2.0)
-        assert out == ref and not rep["active"]
+        assert all(o == ref and not rep["active"] for o, rep in hold(ObstacleDeflection(), ref, pts, 1.0))
     ring = 0.5 * np.column_stack([np.cos(np.linspace(0, 2 * math.pi, 200)), np.sin(np.linspace(0, 2 * math.pi, 200))])
-    out, rep = ObstacleDeflection().shape(Twist(0.5, 0.0), ring, 0.33, 2.0)
+    out, rep = hold(ObstacleDeflection(), Twist(0.5, 0.0), ring, 1.0)[-1]
     assert out == Twist(0.5, 0.0) and not rep["active"]
 
 
 def test_a_symmetric_obstacle_keeps_the_side_it_chose() -> None:
     d = ObstacleDeflection()
-    post = np.column_stack([np.full(21, 0.6), np.linspace(-0.1, 0.1, 21)])  # a post dead ahead
+    post = np.column_stack([np.full(21, 0.45), np.linspace(-0.1, 0.1, 21)])  # a post dead ahead, 7 cm away
+    hold(d, Twist(0.5, 0.0), post, d.hold_s + DT)
     sides = []
     for jitter in (0.0, 0.02, -0.02, 0.03, -0.03, 0.0):
-        out, rep = d.shape(Twist(0.5, jitter), post, 0.33, 2.0)
+        out, rep = d.shape(Twist(0.5, jitter), post, 0.33, 2.0, DT)
         assert rep["active"]
         sides.append(math.copysign(1.0, out.w))
     assert len(set(sides)) == 1
@@ -120,18 +140,20 @@ def test_report_reset_and_build_qp_leave_state_alone() -> None:
     d = ObstacleDeflection()
     qp = BlendedQPController(robot, alpha=ConstantAlpha(0.0), deflection=d)
     pose = Pose2D(0.0, 0.0, 0.5)
-    pts = to_robot(wall(0.45), pose)
-    qp.build_qp(pose, Twist(0.5, 0.0), Twist(0.5, 0.0), None, pts, DT)
-    assert d.side == 0
-    res = qp.step(pose, Twist(0.5, 0.0), Twist(0.5, 0.0), None, pts, DT)
+    pts = to_robot(wall(0.40), pose)
+    for _ in range(20):
+        qp.build_qp(pose, Twist(0.5, 0.0), Twist(0.5, 0.0), None, pts, DT)
+    assert d.state() == {"held_s": 0.0, "active": False, "side": 0}
+    for _ in range(int(round(d.hold_s / DT)) + 1):
+        res = qp.step(pose, Twist(0.5, 0.0), Twist(0.5, 0.0), None, pts, DT)
     assert res.extras["deflection"]["active"] and res.reference.w < 0.0 and d.side == -1
     qp.reset()
-    assert d.side == 0
+    assert d.state() == {"held_s": 0.0, "active": False, "side": 0}
     assert "deflection" not in BlendedQPController(robot).step(pose, Twist(0.5, 0.0), Twist(0.5, 0.0), None, pts,
                                                                 DT).extras
 
 
-BAD = [({"n_headings": 8}, "n_headings"), ({"lookahead_s": 0.0}, "lookahead_s"),
+BAD = [({"n_headings": 8}, "n_headings"), ({"lookahead_s": 0.0}, "lookahead_s"), ({"hold_m": 0.5}, "hold_m"),
        ({"max_offset_rad": 4.0}, "max_offset_rad"), ({"margin_m": -1.0}, "margin_m")]
 
 

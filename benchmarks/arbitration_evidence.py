@@ -1,0 +1,156 @@
+"""Arbitration evidence (issue 9): qp:adaptive against qp (Eq. 2) and every baseline, from finished runs.
+
+Reads the ``runs.csv`` of a dynamic study folder (``bsc-qp study dynamic ...``) and of a control-benchmark sweep
+folder (``bsc-qp sweep benchmarks/sweeps/control.json ...``) and writes one Markdown file with
+
+* per controller and environment of the dynamic study: finished within the limit, robot-at-fault collisions,
+  runs with no stall (``stalled_s == 0``), runs with no *commanded* stall (``commanded_stall_s == 0``: no
+  standstill while the operator kept commanding >= 0.1 m/s), median time, median operator deviation;
+* the same pooled over the control grid, per scenario;
+* per cell of the grid: the candidate's median time against the fastest baseline with full success and no
+  robot-at-fault collision in that cell, and, where the candidate is slower, why, read off the medians of the
+  metrics that explain time (path length, longest stall, agent authority).
+
+Nothing is run here; every figure is computed from the rows.
+
+Usage::
+
+    python benchmarks/arbitration_evidence.py --dynamic docs/results/dynamic_r5 \\
+        --control benchmarks/results/control_runs --out docs/results/arbitration.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+from bsc_qp.study.store import read_rows
+
+CANDIDATE = "qp:adaptive"
+ORDER = ("qp:adaptive", "qp", "operator-cbf", "linear-stop", "linear", "linear-angular", "manual")
+
+
+def _median(values: list[float]) -> float:
+    vals = [v for v in values if isinstance(v, float | int) and math.isfinite(v)]
+    return statistics.median(vals) if vals else math.nan
+
+
+def _summary_rows(rows: list[dict[str, Any]], group: str) -> list[str]:
+    by: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
+    for r in rows:
+        if r["error"]:
+            continue
+        by[(r[group], r["controller"])].append(r)
+    groups = sorted({g for g, _ in by})
+    lines = [f"| controller | {group} | runs | finished | robot-at-fault collisions | no stall | no commanded stall "
+             "| median time [s] | median operator deviation |", "|---|---|---|---|---|---|---|---|---|"]
+    for c in ORDER:
+        for g in groups:
+            rs = by.get((g, c))
+            if not rs:
+                continue
+            n = len(rs)
+            fin = sum(bool(r["success"]) for r in rs)
+            fault = sum(int(r["robot_at_fault_collisions"]) for r in rs)
+            no_stall = sum(r["stalled_s"] == 0 for r in rs)
+            no_cmd = sum(r["commanded_stall_s"] == 0 for r in rs)
+            bold = "**" if c == CANDIDATE else ""
+            lines.append(f"| {bold}{c}{bold} | {g} | {n} | {fin}/{n} | {fault} | {no_stall}/{n} ({no_stall / n:.0%}) | "
+                         f"{no_cmd}/{n} ({no_cmd / n:.0%}) | {_median([r['time_s'] for r in rs]):.1f} | "
+                         f"{_median([r['operator_deviation'] for r in rs]):.3f} |")
+    return lines
+
+
+def _why(a: dict[str, float], b: dict[str, float]) -> str:
+    """The metrics that explain a longer time, candidate (a) against baseline (b)."""
+    parts = []
+    if a["distance_m"] - b["distance_m"] > 0.5:
+        parts.append(f"longer path (+{a['distance_m'] - b['distance_m']:.1f} m)")
+    if a["stalled_s"] - b["stalled_s"] > 0.5:
+        parts.append(f"stalls ({a['stalled_s']:.1f} s vs {b['stalled_s']:.1f} s)")
+    if b["mean_alpha"] - a["mean_alpha"] > 0.1:
+        parts.append(f"less agent authority (alpha {a['mean_alpha']:.2f} vs {b['mean_alpha']:.2f})")
+    if not parts:
+        parts.append(f"slower on the same path (speed {a['distance_m'] / a['time_s']:.2f} vs "
+                     f"{b['distance_m'] / b['time_s']:.2f} m/s)")
+    return "; ".join(parts)
+
+
+def _cell_rows(rows: list[dict[str, Any]]) -> tuple[list[str], dict[str, int]]:
+    by: dict[tuple, dict[str, list[dict[str, Any]]]] = defaultdict(lambda: defaultdict(list))
+    for r in rows:
+        if not r["error"]:
+            by[(r["scenario"], r["delay_s"], r["drift_rad_per_s"])][r["controller"]].append(r)
+    keys = ("time_s", "distance_m", "stalled_s", "mean_alpha")
+    lines = ["| scenario | delay [s] | drift [rad/s] | qp:adaptive time [s] (finished, at-fault) | fastest "
+             "zero-collision baseline | its time [s] | difference [s] | why slower |",
+             "|---|---|---|---|---|---|---|---|"]
+    tally = {"faster": 0, "equal": 0, "slower": 0}
+    for cell in sorted(by):
+        ctl = by[cell]
+        if CANDIDATE not in ctl:
+            continue
+        med = {c: {k: _median([r[k] for r in rs]) for k in keys} for c, rs in ctl.items()}
+        clean = [c for c, rs in ctl.items() if c != CANDIDATE and all(r["success"] for r in rs)
+                 and not any(r["robot_at_fault_collisions"] for r in rs)]
+        if not clean:
+            clean = [c for c, rs in ctl.items() if c != CANDIDATE and not any(r["robot_at_fault_collisions"]
+                                                                              for r in rs)]
+        if not clean:
+            continue
+        best = min(clean, key=lambda c: (med[c]["time_s"], ORDER.index(c) if c in ORDER else 99))
+        a, b = med[CANDIDATE], med[best]
+        diff = a["time_s"] - b["time_s"]
+        kind = "faster" if diff < -0.05 else "equal" if diff <= 0.05 else "slower"
+        tally[kind] += 1
+        rs = ctl[CANDIDATE]
+        fin = sum(bool(r["success"]) for r in rs)
+        fault = sum(int(r["robot_at_fault_collisions"]) for r in rs)
+        lines.append(f"| {cell[0]} | {cell[1]:g} | {cell[2]:g} | {a['time_s']:.1f} ({fin}/{len(rs)}, {fault}) | "
+                     f"{best} | {b['time_s']:.1f} | {diff:+.1f} | {_why(a, b) if kind == 'slower' else ''} |")
+    return lines, tally
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--dynamic", type=Path, help="dynamic study folder (its runs.csv)")
+    p.add_argument("--control", type=Path, help="control-benchmark sweep folder (its runs.csv)")
+    p.add_argument("--out", type=Path, default=Path("out/benchmarks/arbitration.md"))
+    args = p.parse_args(argv)
+    if args.dynamic is None and args.control is None:
+        p.error("give --dynamic and/or --control")
+    out = ["# Arbitration evidence: qp:adaptive against Eq. 2 and every baseline", "",
+           "Made by `python benchmarks/arbitration_evidence.py"
+           + (f" --dynamic {args.dynamic}" if args.dynamic else "")
+           + (f" --control {args.control}" if args.control else "") + f" --out {args.out}` from the runs' rows. "
+           "A stall is a 3 s window within 0.1 m; a *commanded* stall is one in which the operator's received "
+           "commands asked for a mean forward speed of at least 0.1 m/s (the issue's \"runs in which the operator "
+           "keeps commanding motion\"; `bsc_qp/sim/metrics.py`).", ""]
+    for name, folder, group in (("Dynamic study", args.dynamic, "scenario"), ("Control grid", args.control,
+                                                                              "scenario")):
+        if folder is None:
+            continue
+        rows = read_rows(folder / "runs.csv")
+        if not rows:
+            p.error(f"{folder / 'runs.csv'}: no rows")
+        errors = sum(bool(r["error"]) for r in rows)
+        out += [f"## {name} ({len(rows)} runs{f', {errors} raised' if errors else ''})", ""]
+        out += _summary_rows(rows, group) + [""]
+        if name == "Control grid":
+            lines, tally = _cell_rows(rows)
+            out += ["### Per cell: qp:adaptive against the fastest baseline with full success and no robot-at-fault "
+                    "collision in that cell (medians over the cell's seeds)", ""]
+            out += lines + ["", f"qp:adaptive is faster in {tally['faster']}, equal (within 0.05 s) in "
+                                f"{tally['equal']} and slower in {tally['slower']} of {sum(tally.values())} cells.", ""]
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text("\n".join(out))
+    print(args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
