@@ -7,9 +7,14 @@ twice: once plain, for the per-stage wall time per control tick from the episode
 Prints a Markdown section; ``--label`` names it (e.g. ``before`` / ``after``) so that
 ``benchmarks/results/episode_profile.md`` can hold both.
 
+With ``--against DIR`` (another checkout, e.g. a worktree of the commit before a change) the stage
+table is measured for both in interleaved passes (this checkout in-process, DIR in a subprocess with
+``PYTHONPATH=DIR``), and each side reports its quietest pass (least disturbed by other processes on a
+shared machine) with the spread over passes, and the ratio of the quietest totals.
+
 Usage::
 
-    python benchmarks/profile_episode.py [--episodes 5] [--top 25] [--label after]
+    python benchmarks/profile_episode.py [--episodes 5] [--top 25] [--label after] [--against DIR --passes 5]
 """
 
 from __future__ import annotations
@@ -17,9 +22,14 @@ from __future__ import annotations
 import argparse
 import cProfile
 import io
+import json
+import os
 import pstats
 import statistics
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 from bsc_qp.sim.runner import run_episode
 
@@ -27,21 +37,65 @@ STAGES = ("dwa", "controller", "scanner", "operator", "physics", "other")
 
 
 def stage_table(episodes: int, scenario: str, controller: str, repeats: int = 3) -> tuple[dict[str, float], float]:
-    """Per-stage us/tick (median over ``repeats`` passes over the episodes) and the median realtime factor."""
-    per: dict[str, list[float]] = {k: [] for k in STAGES}
-    rtf: list[float] = []
-    for _ in range(repeats):
-        total = dict.fromkeys((*STAGES, "ticks"), 0.0)
-        for seed in range(episodes):
-            prof: dict[str, float] = {}
-            t0 = time.perf_counter()
-            rec = run_episode(scenario, controller, seed=seed, record_series=False, profile=prof)
-            rtf.append(rec.metrics["time_s"] / (time.perf_counter() - t0))
-            for k in total:
-                total[k] += prof[k]
-        for k in STAGES:
-            per[k].append(total[k] / total["ticks"] * 1e6)
-    return {k: statistics.median(v) for k, v in per.items()}, statistics.median(rtf)
+    """Per-stage us/tick of the quietest of ``repeats`` passes over the episodes (the least total) and the
+    median realtime factor over all episodes."""
+    passes = [one_pass(episodes, scenario, controller) for _ in range(repeats)]
+    best = min(passes, key=lambda r: sum(r[0].values()))
+    return best[0], statistics.median(x for r in passes for x in r[1])
+
+
+def one_pass(episodes: int, scenario: str, controller: str) -> tuple[dict[str, float], list[float]]:
+    """Per-stage us/tick over one pass of the episodes (seeds 0..N-1) and each episode's realtime factor."""
+    total = dict.fromkeys((*STAGES, "ticks"), 0.0)
+    rtf = []
+    for seed in range(episodes):
+        prof: dict[str, float] = {}
+        t0 = time.perf_counter()
+        rec = run_episode(scenario, controller, seed=seed, record_series=False, profile=prof)
+        rtf.append(rec.metrics["time_s"] / (time.perf_counter() - t0))
+        for k in total:
+            total[k] += prof[k]
+    return {k: total[k] / total["ticks"] * 1e6 for k in STAGES}, rtf
+
+
+def _other_pass(checkout: Path, episodes: int, scenario: str, controller: str) -> tuple[dict[str, float], list[float]]:
+    """:func:`one_pass` run on another checkout, in a subprocess."""
+    code = (f"import json, sys; sys.path.insert(0, {str(Path(__file__).resolve().parent)!r}); "
+            f"from profile_episode import one_pass; print(json.dumps(one_pass({episodes}, {scenario!r}, "
+            f"{controller!r})))")
+    env = dict(os.environ, PYTHONPATH=str(checkout))
+    out = subprocess.run([sys.executable, "-c", code], cwd=checkout, env=env, capture_output=True, text=True,
+                         check=True)
+    stages, rtf = json.loads(out.stdout.strip().splitlines()[-1])
+    return stages, rtf
+
+
+def compare(against: Path, passes: int, episodes: int, scenario: str, controller: str) -> str:
+    """Interleaved passes here and on ``against``: the quietest pass of each, spreads and ratios (Markdown)."""
+    _other_pass(against, 1, scenario, controller)  # warm-up of the other side's caches (bytecode)
+    here: list[tuple[dict[str, float], list[float]]] = []
+    there: list[tuple[dict[str, float], list[float]]] = []
+    for _ in range(passes):
+        there.append(_other_pass(against, episodes, scenario, controller))
+        here.append(one_pass(episodes, scenario, controller))
+
+    def quiet(rows: list) -> tuple[dict[str, float], float, float, float]:
+        totals = [sum(r[0].values()) for r in rows]
+        best = rows[totals.index(min(totals))][0]
+        return best, min(totals), max(totals), statistics.median(x for r in rows for x in r[1])
+
+    b, b_lo, b_hi, b_rtf = quiet(there)
+    a, a_lo, a_hi, a_rtf = quiet(here)
+    lines = [f"Interleaved: {passes} passes of {episodes} episodes on each side; quietest pass shown "
+             f"(spread of the per-tick total over passes in brackets).", "",
+             "| stage | before [us/tick] | after [us/tick] | after / before |", "|---|---|---|---|"]
+    lines += [f"| {k} | {b[k]:.0f} | {a[k]:.0f} | {a[k] / b[k]:.2f} |" for k in STAGES]
+    lines += [f"| **total** | **{b_lo:.0f}** ({b_lo:.0f}-{b_hi:.0f}) | **{a_lo:.0f}** ({a_lo:.0f}-{a_hi:.0f}) | "
+              f"**{a_lo / b_lo:.2f}** |",
+              f"| realtime factor of the quietest pass | {50000.0 / b_lo:.0f}x | {50000.0 / a_lo:.0f}x | "
+              f"{b_lo / a_lo:.2f}x faster |",
+              f"| median realtime factor, all episodes | {b_rtf:.0f}x | {a_rtf:.0f}x | |", ""]
+    return "\n".join(lines)
 
 
 def top_functions(episodes: int, scenario: str, controller: str, top: int) -> str:
@@ -67,8 +121,14 @@ def main(argv: list[str] | None = None) -> str:
     ap.add_argument("--controller", default="qp")
     ap.add_argument("--top", type=int, default=25)
     ap.add_argument("--label", default="now")
+    ap.add_argument("--against", type=Path, help="another checkout to compare with, in interleaved passes")
+    ap.add_argument("--passes", type=int, default=5)
     args = ap.parse_args(argv)
     run_episode(args.scenario, args.controller, seed=10_000, record_series=False)  # warm-up
+    if args.against is not None:
+        out = compare(args.against, args.passes, args.episodes, args.scenario, args.controller)
+        print(out)
+        return out
     stages, rtf = stage_table(args.episodes, args.scenario, args.controller)
     text = [f"## {args.label}: {args.scenario} / {args.controller}, {args.episodes} episodes", "",
             f"Realtime factor (median over episodes x 3 passes): **{rtf:.1f}x**", "",

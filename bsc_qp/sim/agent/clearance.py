@@ -44,17 +44,20 @@ class ArcClearance:
         """Minimum distance (S,) [m] of the arcs X, Y (S, K) to the points (N, 2), all robot frame."""
         c = self.config
         safe_m = self.safe_m
-        S = X.shape[0]
-        far = np.full(S, safe_m + c.clearance_cap_m + 1.0)
         if len(pts) == 0:
-            return far
+            return np.full(X.shape[0], safe_m + c.clearance_cap_m + 1.0)
         band = safe_m + c.clearance_cap_m + self._grid_err_m
-        x_lo, x_hi = min(float(X.min()), 0.0) - band, max(float(X.max()), 0.0) + band
-        y_lo, y_hi = min(float(Y.min()), 0.0) - band, max(float(Y.max()), 0.0) + band
+        lo, hi = np.minimum.reduce, np.maximum.reduce  # X.min() etc. without the method wrappers
+        x_lo, x_hi = min(float(lo(X, axis=None)), 0.0) - band, max(float(hi(X, axis=None)), 0.0) + band
+        y_lo, y_hi = min(float(lo(Y, axis=None)), 0.0) - band, max(float(hi(Y, axis=None)), 0.0) + band
         px, py = pts[:, 0], pts[:, 1]
-        near = pts[(px > x_lo) & (px < x_hi) & (py > y_lo) & (py < y_hi)]
+        inside = px > x_lo
+        inside &= px < x_hi
+        inside &= py > y_lo
+        inside &= py < y_hi
+        near = pts[inside]
         if len(near) == 0:
-            return far
+            return np.full(X.shape[0], safe_m + c.clearance_cap_m + 1.0)
         method = c.clearance_method
         if method == "auto":
             method = "points" if X.size * len(near) <= c.exact_max_pairs else "grid"
