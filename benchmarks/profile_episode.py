@@ -44,25 +44,44 @@ def stage_table(episodes: int, scenario: str, controller: str, repeats: int = 3)
     return best[0], statistics.median(x for r in passes for x in r[1])
 
 
-def one_pass(episodes: int, scenario: str, controller: str) -> tuple[dict[str, float], list[float]]:
-    """Per-stage us/tick over one pass of the episodes (seeds 0..N-1) and each episode's realtime factor."""
+def use_cpu_clock() -> None:
+    """Make the episode's stage timers read this thread's CPU time instead of the wall clock.
+
+    On a machine shared with other jobs a process waits for a core while others run; its CPU time does not
+    count those waits (it still counts the slow-down from sharing caches and cores' hyperthreads). Only the
+    timers of ``bsc_qp.sim.episode`` are redirected (its module-level ``time`` name).
+    """
+    import types
+
+    from bsc_qp.sim import episode
+
+    episode.time = types.SimpleNamespace(perf_counter=time.thread_time)  # type: ignore[assignment]
+
+
+def one_pass(episodes: int, scenario: str, controller: str, cpu: bool = False) -> tuple[dict[str, float], list[float]]:
+    """Per-stage us/tick over one pass of the episodes (seeds 0..N-1) and each episode's realtime factor
+    (``cpu``: stage timers and realtime factor on the thread's CPU time, see :func:`use_cpu_clock`)."""
+    if cpu:
+        use_cpu_clock()
+    clock = time.thread_time if cpu else time.perf_counter
     total = dict.fromkeys((*STAGES, "ticks"), 0.0)
     rtf = []
     for seed in range(episodes):
         prof: dict[str, float] = {}
-        t0 = time.perf_counter()
+        t0 = clock()
         rec = run_episode(scenario, controller, seed=seed, record_series=False, profile=prof)
-        rtf.append(rec.metrics["time_s"] / (time.perf_counter() - t0))
+        rtf.append(rec.metrics["time_s"] / (clock() - t0))
         for k in total:
             total[k] += prof[k]
     return {k: total[k] / total["ticks"] * 1e6 for k in STAGES}, rtf
 
 
-def _other_pass(checkout: Path, episodes: int, scenario: str, controller: str) -> tuple[dict[str, float], list[float]]:
+def _other_pass(checkout: Path, episodes: int, scenario: str, controller: str,
+                cpu: bool = False) -> tuple[dict[str, float], list[float]]:
     """:func:`one_pass` run on another checkout, in a subprocess."""
     code = (f"import json, sys; sys.path.insert(0, {str(Path(__file__).resolve().parent)!r}); "
             f"from profile_episode import one_pass; print(json.dumps(one_pass({episodes}, {scenario!r}, "
-            f"{controller!r})))")
+            f"{controller!r}, {cpu!r})))")
     env = dict(os.environ, PYTHONPATH=str(checkout))
     out = subprocess.run([sys.executable, "-c", code], cwd=checkout, env=env, capture_output=True, text=True,
                          check=True)
@@ -70,14 +89,14 @@ def _other_pass(checkout: Path, episodes: int, scenario: str, controller: str) -
     return stages, rtf
 
 
-def compare(against: Path, passes: int, episodes: int, scenario: str, controller: str) -> str:
+def compare(against: Path, passes: int, episodes: int, scenario: str, controller: str, cpu: bool = False) -> str:
     """Interleaved passes here and on ``against``: the quietest pass of each, spreads and ratios (Markdown)."""
     _other_pass(against, 1, scenario, controller)  # warm-up of the other side's caches (bytecode)
     here: list[tuple[dict[str, float], list[float]]] = []
     there: list[tuple[dict[str, float], list[float]]] = []
     for _ in range(passes):
-        there.append(_other_pass(against, episodes, scenario, controller))
-        here.append(one_pass(episodes, scenario, controller))
+        there.append(_other_pass(against, episodes, scenario, controller, cpu))
+        here.append(one_pass(episodes, scenario, controller, cpu))
 
     def quiet(rows: list) -> tuple[dict[str, float], float, float, float]:
         totals = [sum(r[0].values()) for r in rows]
@@ -86,15 +105,16 @@ def compare(against: Path, passes: int, episodes: int, scenario: str, controller
 
     b, b_lo, b_hi, b_rtf = quiet(there)
     a, a_lo, a_hi, a_rtf = quiet(here)
-    lines = [f"Interleaved: {passes} passes of {episodes} episodes on each side; quietest pass shown "
-             f"(spread of the per-tick total over passes in brackets).", "",
+    what = "CPU time of the episode's thread" if cpu else "wall time"
+    lines = [f"Interleaved: {passes} passes of {episodes} episodes on each side, {what}; quietest pass shown "
+             f"(spread of the per-tick total over passes in brackets); realtime factors of the ticks alone.", "",
              "| stage | before [us/tick] | after [us/tick] | after / before |", "|---|---|---|---|"]
     lines += [f"| {k} | {b[k]:.0f} | {a[k]:.0f} | {a[k] / b[k]:.2f} |" for k in STAGES]
     lines += [f"| **total** | **{b_lo:.0f}** ({b_lo:.0f}-{b_hi:.0f}) | **{a_lo:.0f}** ({a_lo:.0f}-{a_hi:.0f}) | "
               f"**{a_lo / b_lo:.2f}** |",
               f"| realtime factor of the quietest pass | {50000.0 / b_lo:.0f}x | {50000.0 / a_lo:.0f}x | "
               f"{b_lo / a_lo:.2f}x faster |",
-              f"| median realtime factor, all episodes | {b_rtf:.0f}x | {a_rtf:.0f}x | |", ""]
+              f"| median realtime factor, all episodes (set-up included) | {b_rtf:.0f}x | {a_rtf:.0f}x | |", ""]
     return "\n".join(lines)
 
 
@@ -123,10 +143,11 @@ def main(argv: list[str] | None = None) -> str:
     ap.add_argument("--label", default="now")
     ap.add_argument("--against", type=Path, help="another checkout to compare with, in interleaved passes")
     ap.add_argument("--passes", type=int, default=5)
+    ap.add_argument("--cpu", action="store_true", help="time the stages on CPU time (shared, loaded machines)")
     args = ap.parse_args(argv)
     run_episode(args.scenario, args.controller, seed=10_000, record_series=False)  # warm-up
     if args.against is not None:
-        out = compare(args.against, args.passes, args.episodes, args.scenario, args.controller)
+        out = compare(args.against, args.passes, args.episodes, args.scenario, args.controller, args.cpu)
         print(out)
         return out
     stages, rtf = stage_table(args.episodes, args.scenario, args.controller)

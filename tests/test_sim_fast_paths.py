@@ -439,3 +439,19 @@ def test_dwa_cost_matches_the_previous_one() -> None:
         agent._last_w = float(rng.choice([0.0, 0.5, -1.0]))
         args = (V, W, X, Y, TH, clear, target, bool(k % 2), float(rng.uniform(0, 3)), None)
         assert same(agent._cost(*args), ref_cost(agent, *args))
+
+
+def test_planners_share_the_grid_graph_but_not_its_weights() -> None:
+    from bsc_qp.sim.agent.navfn import NavigationFunction
+
+    cfg = DWAConfig()
+    wall = np.column_stack((np.full(40, 1.0), np.linspace(-2.0, 2.0, 40)))
+    pose, target = Pose2D(0.0, 0.0, 0.0), np.array([3.0, 0.0])
+    a, b, fresh = NavigationFunction(cfg, 0.25), NavigationFunction(cfg, 0.25), NavigationFunction(cfg, 0.25)
+    first = a._plan_field(pose, target, wall)
+    b._plan_field(pose, np.array([-2.0, 1.0]), wall[:10])  # other weights in b's copy
+    again = a._plan_field(pose, target, wall)
+    other = fresh._plan_field(pose, target, wall)
+    assert a._graph is not b._graph and a._graph.indices is not b._graph.indices
+    for plan in (again, other):
+        assert same(plan[1], first[1]) and np.array_equal(plan[2], first[2])

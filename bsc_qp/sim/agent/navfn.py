@@ -27,6 +27,52 @@ __all__ = ["NavigationFunction"]
 Plan = tuple[tuple[float, float, float], np.ndarray, np.ndarray]
 
 
+#: Grid graphs by (planner_window_m, planner_resolution_m): building one takes milliseconds, so it is done
+#: once per process (:func:`_grid_graph`); each planner copies the matrix, whose weights it rewrites.
+_GRAPHS: dict[tuple[float, float], tuple[Any, tuple]] = {}
+
+
+def _grid_graph(window_m: float, resolution_m: float) -> tuple[Any, tuple]:
+    """Constant 8-connected grid graph of a planner window (weights in cells) and its index arrays.
+
+    Returns:
+        (csr matrix, (n, cell edge count, edge rows, edge cols, edge weights, source cols, cell x, cell y,
+        window-edge mask)); the arrays must not be written to.
+    """
+    n = int(math.ceil(window_m / resolution_m))
+    n += 1 - n % 2  # odd: the robot sits on the centre cell
+    idx = np.arange(n * n).reshape(n, n)
+    rows, cols, wts = [], [], []
+    for dy, dx, wgt in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, math.sqrt(2.0)), (1, -1, math.sqrt(2.0))):
+        a = idx[max(0, -dy) : n - max(0, dy), max(0, -dx) : n - max(0, dx)]
+        b = idx[max(0, dy) : n - max(0, -dy), max(0, dx) : n - max(0, -dx)]
+        rows += [a.ravel(), b.ravel()]
+        cols += [b.ravel(), a.ravel()]
+        wts += [np.full(a.size, wgt)] * 2
+    nn = n * n
+    rows.append(np.full(nn, nn))  # virtual source -> every cell (weights set per plan)
+    cols.append(np.arange(nn))
+    wts.append(np.ones(nn))
+    from scipy.sparse import csr_matrix  # scipy lazily: ~0.1 s to import, only needed to plan a detour
+
+    g = csr_matrix((np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))), shape=(nn + 1, nn + 1))
+    g.sort_indices()
+    n_cell_edges = int(g.indptr[nn])  # the virtual source's row comes last
+    g_rows = np.repeat(np.arange(nn), np.diff(g.indptr[: nn + 1]))
+    g_cols = g.indices[:n_cell_edges].copy()
+    g_w = g.data[:n_cell_edges].copy()
+    src_cols = g.indices[n_cell_edges:].copy()
+    centres = (np.arange(n) - (n - 1) // 2) * resolution_m
+    p_x = np.tile(centres, n)  # flat index = iy * n + ix
+    p_y = np.repeat(centres, n)
+    edge = np.zeros((n, n), dtype=bool)
+    edge[0, :] = edge[-1, :] = edge[:, 0] = edge[:, -1] = True
+    arrays = (g_rows, g_cols, g_w, src_cols, p_x, p_y, edge.ravel())
+    for a in arrays:
+        a.flags.writeable = False
+    return g, (n, n_cell_edges, *arrays)
+
+
 class NavigationFunction:
     """Grid navigation function around the robot, re-planned every ``replan_period_s``.
 
@@ -114,39 +160,14 @@ class NavigationFunction:
         return carrot, lookup
 
     def _build_graph(self) -> None:
-        """Constant 8-connected grid graph of the planner window (weights in cells)."""
+        """The planner window's graph: this planner's own copy of the (cached) one for its grid."""
         c = self.config
-        n = int(math.ceil(c.planner_window_m / c.planner_resolution_m))
-        n += 1 - n % 2  # odd: the robot sits on the centre cell
-        idx = np.arange(n * n).reshape(n, n)
-        rows, cols, wts = [], [], []
-        for dy, dx, wgt in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, math.sqrt(2.0)), (1, -1, math.sqrt(2.0))):
-            a = idx[max(0, -dy) : n - max(0, dy), max(0, -dx) : n - max(0, dx)]
-            b = idx[max(0, dy) : n - max(0, -dy), max(0, dx) : n - max(0, -dx)]
-            rows += [a.ravel(), b.ravel()]
-            cols += [b.ravel(), a.ravel()]
-            wts += [np.full(a.size, wgt)] * 2
-        nn = n * n
-        rows.append(np.full(nn, nn))  # virtual source -> every cell (weights set per plan)
-        cols.append(np.arange(nn))
-        wts.append(np.ones(nn))
-        from scipy.sparse import csr_matrix  # scipy lazily: ~0.1 s to import, only needed to plan a detour
-
-        g = csr_matrix((np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))), shape=(nn + 1, nn + 1))
-        g.sort_indices()
-        self._pn = n
-        self._graph = g
-        self._n_cell_edges = int(g.indptr[nn])  # the virtual source's row comes last
-        self._g_rows = np.repeat(np.arange(nn), np.diff(g.indptr[: nn + 1]))
-        self._g_cols = g.indices[: self._n_cell_edges].copy()
-        self._g_w = g.data[: self._n_cell_edges].copy()
-        self._src_cols = g.indices[self._n_cell_edges :].copy()
-        centres = (np.arange(n) - (n - 1) // 2) * c.planner_resolution_m
-        self._p_x = np.tile(centres, n)  # flat index = iy * n + ix
-        self._p_y = np.repeat(centres, n)
-        edge = np.zeros((n, n), dtype=bool)
-        edge[0, :] = edge[-1, :] = edge[:, 0] = edge[:, -1] = True
-        self._p_edge = edge.ravel()
+        key = (c.planner_window_m, c.planner_resolution_m)
+        if key not in _GRAPHS:
+            _GRAPHS[key] = _grid_graph(c.planner_window_m, c.planner_resolution_m)
+        g, (self._pn, self._n_cell_edges, self._g_rows, self._g_cols, self._g_w, self._src_cols, self._p_x,
+            self._p_y, self._p_edge) = _GRAPHS[key]
+        self._graph = g.copy()  # its edge weights are rewritten per plan; the rest is shared read-only
 
     def _plan_field(self, pose: Pose2D, target: np.ndarray, seen: np.ndarray) -> Plan | None:
         """Navigation function over the planner window by one Dijkstra run from a virtual source.
