@@ -17,10 +17,12 @@ warm-up episode (imports, backend set-up), and reports
 * set-up time per episode outside the ticks (world, agent, controller construction);
 * the scanner backends compared (numpy ray cast vs pymunk segment queries).
 
-Measured on the 2-core dev machine (shared with other jobs), doorway / qp
-(``benchmarks/results/bench_episode.json``; before = the code of December 2026
-before the issue-12 speed-up, the profile in ``benchmarks/results/episode_profile.md``):
-see the README's "Speed" paragraph for the figures.
+Measured on the 2-core dev machine (shared with other jobs), doorway / qp, 7 batches of 5
+(``benchmarks/results/bench_episode.json``): 87.5x real time in the quietest batch
+(83.1-87.5x over batches); per tick DWA 221 us, controller 116, scanner 88,
+operator 66, physics 46, other 16. Before the issue-12 speed-up the same run gave
+~44x in its quietest batch (interleaved with this code in a loaded minute; ~49x in one quiet run, issue 12);
+by CPU time the tick went from ~700 to ~530 us (``benchmarks/results/episode_profile.md``).
 
 Usage::
 
