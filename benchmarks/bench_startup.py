@@ -146,6 +146,7 @@ def measure(batches: int, compare: str | None) -> dict[str, Any]:
     if compare:
         timers.update({("before", k): f for k, f in cases(compare).items()})
     keys = list(timers)
+    load_start = os.getloadavg()
     runs: dict[tuple[str, str], list[float]] = {k: [] for k in keys}
     cpu: dict[tuple[str, str], list[float]] = {k: [] for k in keys}
     for b in range(batches):
@@ -162,7 +163,7 @@ def measure(batches: int, compare: str | None) -> dict[str, Any]:
         "what": "wall time of a new process [ms]; 'run doorway -> first tick' = spawn to the end of the first "
                 "control tick of bsc-qp " + " ".join(RUN_ARGS) + "; cpu_median_ms = the child's user + system time",
         "machine": {"python": platform.python_version(), "cpus": os.cpu_count(), "platform": platform.platform(),
-                    "loadavg_at_start": os.getloadavg()},
+                    "loadavg_at_start": load_start, "loadavg_at_end": os.getloadavg()},
         "batches": batches,
         "quietest_batch": quiet + 1,
         "heavy_modules_at_first_tick": {"after": mods_after},

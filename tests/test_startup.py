@@ -48,8 +48,8 @@ def test_import_bsc_qp_is_lazy():
 def test_run_reaches_its_first_tick_without_plotting_progress_or_other_solvers():
     """``bsc-qp run --scenario doorway --no-progress`` up to its first tick (the benchmark's probe).
 
-    scipy is not checked here: the DWA agent (bsc_qp/sim/agent/clearance.py and navfn.py, another helper's
-    files) imports scipy.ndimage and scipy.sparse.csgraph at module level today.
+    scipy is not checked here: the DWA agent's grid clearance (bsc_qp/sim/agent/clearance.py) imports
+    scipy.ndimage on first use, and the doorway's first tick already uses it.
     """
     res = subprocess.run([sys.executable, str(BENCH), "--probe", "run", "--scenario", "doorway", "--no-progress"],
                          capture_output=True, text=True, timeout=120, cwd=ROOT)
