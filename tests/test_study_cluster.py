@@ -2,9 +2,10 @@
 
 Rows through the cluster equal the rows of a local run (all columns but the wall-clock ``wall_s``),
 a killed worker costs no run, a run that kills its worker every time is recorded as an error, SIGTERM
-keeps the finished rows and a rerun resumes. Skipped only when the cluster extra is missing
-(``BSC_QP_REQUIRE_CLUSTER=1``, set by CI, turns that skip into a failure). Every cluster process is
-torn down at the end, and SIGALRM stops a test that hangs on the cluster.
+and a lost scheduler keep the finished rows and a rerun resumes; ``bsc-qp sweep --executor`` works.
+Skipped only when the cluster extra is missing (``BSC_QP_REQUIRE_CLUSTER=1``, set by CI, turns that
+skip into a failure). Every cluster process is torn down at the end, and SIGALRM stops a test that
+hangs on the cluster.
 """
 
 from __future__ import annotations
@@ -308,3 +309,21 @@ def test_sweep_cli_on_the_cluster_equals_local(cluster, tmp_path):
     assert not any(r["error"] for r in rows.values())
     _assert_same_runs(tmp_path / "local", tmp_path / "cluster")
     assert (tmp_path / "cluster" / "grid.md").is_file()
+
+
+def test_a_lost_scheduler_stops_the_study_with_its_rows_and_another_cluster_resumes(cluster, tmp_path):
+    remote, local = tmp_path / "cluster", tmp_path / "local"
+    specs = plan_validation(KW["controllers"], 2, 5, fakes.fake_operators)
+    doomed = _cluster(tmp_path / "dask")
+    try:
+        _when_rows(remote, 3, lambda: os.killpg(doomed.scheduler.pid, signal.SIGKILL))
+        with pytest.raises(ExecutorError, match="lost the dask scheduler"):
+            execute_runs(specs, remote, episode_fn=Sleepy(0.1), executor=doomed.address)
+    finally:
+        doomed.close()
+    kept = len(read_rows(remote / "runs.csv"))
+    assert 3 <= kept < len(specs)
+    counts = execute_runs(specs, remote, episode_fn=Sleepy(0.0), executor=cluster.address)
+    assert counts["skipped"] == kept and counts["done"] == len(specs) - kept
+    execute_runs(specs, local, episode_fn=fakes.fake_episode)
+    _assert_same_runs(local, remote)
