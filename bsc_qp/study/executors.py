@@ -476,6 +476,11 @@ class DaskExecutor(Executor):
 class LocalDaskCluster:
     """A Dask scheduler and ``n_workers`` workers on 127.0.0.1, each its own process group.
 
+    Each process is its own process group (so a worker's nanny and worker process can be killed
+    together, and Ctrl-C at a terminal does not reach them) but stays in the caller's session: Linux's
+    scheduler autogroups share a busy CPU by session, so workers in sessions of their own would get more
+    of a shared machine than the caller's local pool and make a comparison with it unfair.
+
     What ``dask scheduler`` and ``dask worker`` (the commands of the cluster extra) start on a real
     cluster, here on one machine: for the tests, ``benchmarks/bench_cluster.py`` and trying the cluster
     path without one. Each worker is a nanny plus a worker process with one thread (a nanny restarts a
@@ -543,7 +548,7 @@ class LocalDaskCluster:
         with open(self.folder / f"{name}.log", "wb") as log:  # the child keeps its own descriptor
             return subprocess.Popen(
                 [sys.executable, "-m", f"distributed.cli.{module}", *args],
-                stdout=log, stderr=subprocess.STDOUT, env=self.env, start_new_session=True, cwd=self.folder,
+                stdout=log, stderr=subprocess.STDOUT, env=self.env, process_group=0, cwd=self.folder,
             )
 
     def add_worker(self, i: int) -> subprocess.Popen[bytes]:
