@@ -109,6 +109,8 @@ def _summary(batches: list[dict[str, float]]) -> dict[str, Any]:
         "quietest_overhead": round(quiet["overhead"], 4),
         "median_episode_s": round(statistics.median(b["episode_s"] for b in batches), 3),
         "all_wall_s": [round(w, 3) for w in walls],
+        **({"runs_per_chunk": round(statistics.mean(b["runs_per_chunk"] for b in batches), 2)}
+           if "runs_per_chunk" in batches[0] else {}),
     }
 
 
@@ -136,7 +138,10 @@ def main(argv: list[str] | None = None) -> int:
                 for i in range(args.repeats + 1):  # batch 0 of each mode: warm-up, discarded
                     for mode in ("local", "cluster"):
                         folder = tmp / f"{mode}{i}"
+                        sent = executor.stats["chunks"]
                         b = _batch(specs, folder, mode, executor)
+                        if mode == "cluster":
+                            b["runs_per_chunk"] = len(specs) / max(1, executor.stats["chunks"] - sent)
                         rows = _rows(folder)
                         reference = rows if reference is None else reference
                         identical &= rows == reference

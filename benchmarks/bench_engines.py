@@ -48,6 +48,20 @@ def spin_task(x: int, s: float) -> int:
     return x
 
 
+def _task_times(res: dict[str, Any], run: Any, sleep_fn: Any, spin_fn: Any) -> None:
+    """Time ``run(fn, n, s)`` (submit n tasks ``fn(i, s)``, return their results) for the task batches."""
+
+    def timed(fn: Any, n: int, s: float) -> float:
+        t = time.perf_counter()
+        assert sorted(run(fn, n, s)) == list(range(n))
+        return time.perf_counter() - t
+
+    timed(sleep_fn, 4, 0.0)  # warm-up
+    res["noop_200_s"] = timed(sleep_fn, 200, 0.0)
+    res["sleep1_10_s"] = timed(sleep_fn, 10, 1.0)
+    res["spin1_10_s"] = timed(spin_fn, 10, 1.0)
+
+
 def _dask(res: dict[str, Any]) -> None:
     from distributed import Client, as_completed
 
@@ -64,16 +78,10 @@ def _dask(res: dict[str, Any]) -> None:
         c.wait_for_workers(2, timeout=60)
         res["start_s"] = time.perf_counter() - t0
 
-        def run(fn: Any, n: int, s: float) -> float:
-            t = time.perf_counter()
-            futs = [c.submit(fn, i, s, pure=False) for i in range(n)]
-            assert sorted(f.result() for f in as_completed(futs)) == list(range(n))
-            return time.perf_counter() - t
+        def run(fn: Any, n: int, s: float) -> list[int]:
+            return [f.result() for f in as_completed([c.submit(fn, i, s, pure=False) for i in range(n)])]
 
-        run(sleep_task, 4, 0.0)
-        res["noop_200_s"] = run(sleep_task, 200, 0.0)
-        res["sleep1_10_s"] = run(sleep_task, 10, 1.0)
-        res["spin1_10_s"] = run(spin_task, 10, 1.0)
+        _task_times(res, run, sleep_task, spin_task)
         t = time.perf_counter()
         futs = [c.submit(sleep_task, i, 2.0, pure=False) for i in range(6)]
         time.sleep(1.0)
@@ -102,15 +110,10 @@ def _ray(res: dict[str, Any]) -> None:
         res["start_s"] = time.perf_counter() - t0
         sl, sp = ray.remote(num_cpus=1)(sleep_task), ray.remote(num_cpus=1)(spin_task)
 
-        def run(fn: Any, n: int, s: float) -> float:
-            t = time.perf_counter()
-            assert sorted(ray.get([fn.remote(i, s) for i in range(n)])) == list(range(n))
-            return time.perf_counter() - t
+        def run(fn: Any, n: int, s: float) -> list[int]:
+            return list(ray.get([fn.remote(i, s) for i in range(n)]))
 
-        run(sl, 4, 0.0)
-        res["noop_200_s"] = run(sl, 200, 0.0)
-        res["sleep1_10_s"] = run(sl, 10, 1.0)
-        res["spin1_10_s"] = run(sp, 10, 1.0)
+        _task_times(res, run, sl, sp)
         t = time.perf_counter()
         refs = [sl.remote(i, 2.0) for i in range(6)]
         time.sleep(1.0)

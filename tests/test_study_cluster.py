@@ -94,17 +94,6 @@ def _no_hang() -> Iterator[None]:
 # ------------------------------------------------------------------------------------------ helpers
 
 
-class Sleepy:
-    """``fake_episode`` after ``sleep_s`` of wall time (the cluster has something to be killed in)."""
-
-    def __init__(self, sleep_s: float) -> None:
-        self.sleep_s = sleep_s
-
-    def __call__(self, *args: Any, **kwargs: Any) -> Any:
-        time.sleep(self.sleep_s)
-        return fakes.fake_episode(*args, **kwargs)
-
-
 def _norm(value: Any) -> Any:
     return None if isinstance(value, float) and math.isnan(value) else value
 
@@ -244,11 +233,11 @@ def test_sigterm_keeps_finished_rows_and_a_rerun_resumes(cluster, tmp_path):
     specs = plan_validation(KW["controllers"], 2, 5, fakes.fake_operators)
     _when_rows(remote, 4, lambda: os.kill(os.getpid(), signal.SIGTERM))
     with pytest.raises(StudyTerminated) as info:
-        execute_runs(specs, remote, episode_fn=Sleepy(0.05), executor=cluster.address)
+        execute_runs(specs, remote, episode_fn=fakes.Slow(0.05), executor=cluster.address)
     assert info.value.code == 143
     kept = len(read_rows(remote / "runs.csv"))
     assert 4 <= kept < len(specs)
-    counts = execute_runs(specs, remote, episode_fn=Sleepy(0.0), executor=cluster.address)
+    counts = execute_runs(specs, remote, episode_fn=fakes.Slow(0.0), executor=cluster.address)
     assert counts["skipped"] == kept and counts["done"] == len(specs) - kept
     execute_runs(specs, local, episode_fn=fakes.fake_episode)
     _assert_same_runs(local, remote)
@@ -267,7 +256,7 @@ def test_killing_a_worker_mid_study_loses_no_run(tmp_path):
             c.kill_worker(0)
 
         _when_rows(remote, 3, kill)
-        counts = execute_runs(specs, remote, episode_fn=Sleepy(0.1), executor=c.address)
+        counts = execute_runs(specs, remote, episode_fn=fakes.Slow(0.1), executor=c.address)
         assert seen["rows_at_kill"] < len(specs)  # the kill came mid-study
         assert counts == {"planned": 30, "skipped": 0, "done": 30, "errors": 0}
         execute_runs(specs, local, episode_fn=fakes.fake_episode)
@@ -318,12 +307,12 @@ def test_a_lost_scheduler_stops_the_study_with_its_rows_and_another_cluster_resu
     try:
         _when_rows(remote, 3, lambda: os.killpg(doomed.scheduler.pid, signal.SIGKILL))
         with pytest.raises(ExecutorError, match="lost the dask scheduler"):
-            execute_runs(specs, remote, episode_fn=Sleepy(0.1), executor=doomed.address)
+            execute_runs(specs, remote, episode_fn=fakes.Slow(0.1), executor=doomed.address)
     finally:
         doomed.close()
     kept = len(read_rows(remote / "runs.csv"))
     assert 3 <= kept < len(specs)
-    counts = execute_runs(specs, remote, episode_fn=Sleepy(0.0), executor=cluster.address)
+    counts = execute_runs(specs, remote, episode_fn=fakes.Slow(0.0), executor=cluster.address)
     assert counts["skipped"] == kept and counts["done"] == len(specs) - kept
     execute_runs(specs, local, episode_fn=fakes.fake_episode)
     _assert_same_runs(local, remote)
