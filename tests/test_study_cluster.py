@@ -148,6 +148,9 @@ def test_executor_names_are_checked():
         with pytest.raises(ValueError, match=words):
             parse_executor(bad)
     assert isinstance(make_executor("local", 2)[0], LocalExecutor)
+    for bad in ("local", "dask://h", "h:8786"):
+        with pytest.raises(ValueError, match=repr(bad)):
+            DaskExecutor(bad)
 
 
 def test_cli_rejects_a_bad_executor_naming_it(capsys):

@@ -337,13 +337,13 @@ class DaskExecutor(Executor):
         target_chunk_s: float = CHUNK_TARGET_S,
         check_code: bool = True,
     ) -> None:
-        if address.startswith("dask://"):
-            address = "tcp://" + address[len("dask://"):]
-        self.address = address
+        self.address = parse_executor(address)  # tcp://HOST:PORT, or a ValueError naming the value
+        if self.address == "local":
+            raise ValueError("DaskExecutor needs a scheduler address such as 'dask://127.0.0.1:8786', got 'local'")
         self.connect_timeout_s = connect_timeout_s
         self.target_chunk_s = target_chunk_s
         self.check_code = check_code
-        self.description = f"dask {address}"
+        self.description = f"dask {self.address}"
         self.stats: dict[str, int] = {"chunks": 0, "killed_chunks": 0}
         self._distributed = _import_distributed()
         self._client: Any = None
@@ -452,10 +452,11 @@ class DaskExecutor(Executor):
                 # a done-callback (from the client's thread) wakes this thread; the timeout keeps it
                 # responsive to signals and lets it notice a cluster without workers
                 if not arrived.wait(timeout=5.0):
-                    if not warned_no_workers and not client.nthreads():
-                        print(f"warning: no dask worker is connected to {self.address}; waiting for one",
-                              file=sys.stderr)
-                        warned_no_workers = True
+                    with contextlib.suppress(Exception):  # a lost scheduler shows as cancelled futures instead
+                        if not warned_no_workers and not client.nthreads():
+                            print(f"warning: no dask worker is connected to {self.address}; waiting for one",
+                                  file=sys.stderr)
+                            warned_no_workers = True
                     continue
                 arrived.clear()
                 for fut in [f for f in pending if f.done()]:
