@@ -319,3 +319,17 @@ def test_a_lost_scheduler_stops_the_study_with_its_rows_and_another_cluster_resu
     assert counts["skipped"] == kept and counts["done"] == len(specs) - kept
     execute_runs(specs, local, episode_fn=fakes.fake_episode)
     _assert_same_runs(local, remote)
+
+
+def test_a_cluster_without_workers_is_waited_for_with_a_warning(tmp_path, capsys):
+    specs = plan_validation(("qp",), 1, 5, fakes.fake_operators)
+    pythonpath = os.pathsep.join(p for p in (str(TESTS), os.environ.get("PYTHONPATH", "")) if p)
+    with LocalDaskCluster(tmp_path / "dask", 0, env={"PYTHONPATH": pythonpath}) as empty:
+        late = threading.Timer(6.0, lambda: empty.workers.append(empty.add_worker(0)))  # after the 5 s check
+        late.start()
+        try:
+            counts = execute_runs(specs, tmp_path / "out", episode_fn=fakes.fake_episode, executor=empty.address)
+        finally:
+            late.cancel()
+    assert counts["done"] == len(specs) and counts["errors"] == 0
+    assert "no dask worker is connected" in capsys.readouterr().err

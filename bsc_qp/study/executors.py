@@ -489,7 +489,7 @@ class LocalDaskCluster:
 
     Args:
         folder: Where the scheduler file and the processes' logs go (created).
-        n_workers: Worker processes (>= 1).
+        n_workers: Worker processes (0: a bare scheduler; :meth:`add_worker` adds them).
         env: Extra environment of every process (e.g. ``PYTHONPATH`` so the workers find a test's
             episode function, or ``DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES``).
         start_timeout_s: How long the scheduler and the workers may take to come up [s].
@@ -531,6 +531,8 @@ class LocalDaskCluster:
                     time.sleep(0.05)
             self.workers = [self.add_worker(i) for i in range(n_workers)]
             with dd.Client(self.address, timeout=start_timeout_s, set_as_default=False) as client:
+                if n_workers == 0:  # a bare scheduler (workers come later, add_worker)
+                    return
                 try:
                     client.wait_for_workers(n_workers, timeout=start_timeout_s)
                 except TimeoutError as exc:
