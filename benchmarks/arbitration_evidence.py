@@ -7,6 +7,9 @@ folder (``bsc-qp sweep benchmarks/sweeps/control.json ...``) and writes one Mark
   runs with no stall (``stalled_s == 0``), runs with no *commanded* stall (``commanded_stall_s == 0``: no
   standstill while the operator kept commanding >= 0.1 m/s), median time, median operator deviation;
 * the same pooled over the control grid, per scenario;
+* paired over (cell, seed) or (operator, replicate) episodes: qp:adaptive against each other controller, two-sided
+  Wilcoxon signed-rank tests (:func:`bsc_qp.study.stats.paired_test`), Holm-corrected over the table; time on the
+  pairs that both finished;
 * per cell of the grid: the candidate's median time against the fastest baseline with full success and no
   robot-at-fault collision in that cell, and, where the candidate is slower, why, read off the medians of the
   metrics that explain time (path length, longest stall, agent authority).
@@ -28,6 +31,7 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
+from bsc_qp.study.stats import holm, paired_test
 from bsc_qp.study.store import read_rows
 
 CANDIDATE = "qp:adaptive"
@@ -62,6 +66,47 @@ def _summary_rows(rows: list[dict[str, Any]], group: str) -> list[str]:
             lines.append(f"| {bold}{c}{bold} | {g} | {n} | {fin}/{n} | {fault} | {no_stall}/{n} ({no_stall / n:.0%}) | "
                          f"{no_cmd}/{n} ({no_cmd / n:.0%}) | {_median([r['time_s'] for r in rs]):.1f} | "
                          f"{_median([r['operator_deviation'] for r in rs]):.3f} |")
+    return lines
+
+
+PAIRED_METRICS = ("time_s", "stalled_s", "commanded_stall_s", "robot_at_fault_collisions", "operator_deviation")
+
+
+def _pair_key(r: dict[str, Any]) -> tuple:
+    return (r["scenario"], r["condition"], r["seed"], r["replicate"])
+
+
+def _paired_rows(rows: list[dict[str, Any]]) -> list[str]:
+    by = {(r["controller"], _pair_key(r)): r for r in rows if not r["error"]}
+    ours = {k: r for (c, k), r in by.items() if c == CANDIDATE}
+    # a study runs manual once per operator and replicate (its own condition and seed): it pairs by operator
+    manual = {(r["scenario"], r["operator"], r["replicate"]): r for r in rows
+              if not r["error"] and r["controller"] == "manual" and r["condition"] == "manual"}
+    others = [c for c in ORDER if c != CANDIDATE and any(cc == c for cc, _ in by)]
+    tests: list[tuple[str, str, str, Any]] = []
+    for scen in sorted({k[0] for k in ours}):
+        for c in others:
+            for m in PAIRED_METRICS:
+                a, b = [], []
+                for k, r in ours.items():
+                    o = by.get((c, k))
+                    if o is None and c == "manual":
+                        o = manual.get((r["scenario"], r["operator"], r["replicate"]))
+                    if k[0] != scen or o is None:
+                        continue
+                    if m == "time_s" and not (r["success"] and o["success"]):
+                        continue
+                    a.append(float(r[m]))
+                    b.append(float(o[m]))
+                if a:
+                    tests.append((scen, c, m, paired_test(a, b)))
+    adj = holm([t[3].p_value for t in tests])
+    lines = ["| scenario | against | metric | pairs | qp:adaptive median | its median | its - ours (median) | p | "
+             "p (Holm) |", "|---|---|---|---|---|---|---|---|---|"]
+    for (scen, c, m, res), ph in zip(tests, adj, strict=True):
+        label = m + (" (both finished)" if m == "time_s" else "")
+        lines.append(f"| {scen} | {c} | {label} | {res.n} | {res.median_a:.3g} | {res.median_b:.3g} | "
+                     f"{res.median_diff:+.3g} | {res.p_value:.2g} | {ph:.2g} |")
     return lines
 
 
@@ -140,6 +185,9 @@ def main(argv: list[str] | None = None) -> int:
         errors = sum(bool(r["error"]) for r in rows)
         out += [f"## {name} ({len(rows)} runs{f', {errors} raised' if errors else ''})", ""]
         out += _summary_rows(rows, group) + [""]
+        out += [f"### {name}: qp:adaptive paired against each controller (Wilcoxon signed-rank, two-sided, Holm over "
+                "this table; a study's manual run pairs with every controller's run of that operator and replicate)",
+                ""] + _paired_rows(rows) + [""]
         if name == "Control grid":
             lines, tally = _cell_rows(rows)
             out += ["### Per cell: qp:adaptive against the fastest baseline with full success and no robot-at-fault "
