@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import math
 import statistics
+import sys
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -76,7 +77,9 @@ def _pair_key(r: dict[str, Any]) -> tuple:
     return (r["scenario"], r["condition"], r["seed"], r["replicate"])
 
 
-def _paired_rows(rows: list[dict[str, Any]]) -> list[str]:
+def _paired_rows(rows: list[dict[str, Any]], by_operator: bool) -> list[str]:
+    """Paired tests; ``by_operator``: one pair per (scenario, operator), the means over that operator's paired runs
+    (a study's runs of one operator are not independent, so they are never pooled as separate pairs)."""
     by = {(r["controller"], _pair_key(r)): r for r in rows if not r["error"]}
     ours = {k: r for (c, k), r in by.items() if c == CANDIDATE}
     # a study runs manual once per operator and replicate (its own condition and seed): it pairs by operator
@@ -88,6 +91,7 @@ def _paired_rows(rows: list[dict[str, Any]]) -> list[str]:
         for c in others:
             for m in PAIRED_METRICS:
                 a, b = [], []
+                per_op: dict[Any, tuple[list[float], list[float]]] = defaultdict(lambda: ([], []))
                 for k, r in ours.items():
                     o = by.get((c, k))
                     if o is None and c == "manual":
@@ -96,8 +100,15 @@ def _paired_rows(rows: list[dict[str, Any]]) -> list[str]:
                         continue
                     if m == "time_s" and not (r["success"] and o["success"]):
                         continue
-                    a.append(float(r[m]))
-                    b.append(float(o[m]))
+                    if by_operator:
+                        per_op[r["operator"]][0].append(float(r[m]))
+                        per_op[r["operator"]][1].append(float(o[m]))
+                    else:
+                        a.append(float(r[m]))
+                        b.append(float(o[m]))
+                for xa, xb in per_op.values():
+                    a.append(statistics.fmean(xa))
+                    b.append(statistics.fmean(xb))
                 if a:
                     tests.append((scen, c, m, paired_test(a, b)))
     adj = holm([t[3].p_value for t in tests])
@@ -162,33 +173,46 @@ def _cell_rows(rows: list[dict[str, Any]]) -> tuple[list[str], dict[str, int]]:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--validation", type=Path, help="validation study folder (its runs.csv)")
     p.add_argument("--dynamic", type=Path, help="dynamic study folder (its runs.csv)")
     p.add_argument("--control", type=Path, help="control-benchmark sweep folder (its runs.csv)")
+    p.add_argument("--sweep", action="append", default=[], metavar="TITLE=DIR",
+                   help="another sweep folder, reported like the control grid under TITLE (repeatable)")
     p.add_argument("--out", type=Path, default=Path("out/benchmarks/arbitration.md"))
     args = p.parse_args(argv)
-    if args.dynamic is None and args.control is None:
-        p.error("give --dynamic and/or --control")
+    sections: list[tuple[str, Path, bool]] = []
+    if args.validation is not None:
+        sections.append(("Validation study", args.validation, False))
+    if args.dynamic is not None:
+        sections.append(("Dynamic study", args.dynamic, False))
+    if args.control is not None:
+        sections.append(("Control grid", args.control, True))
+    for item in args.sweep:
+        title, sep, folder = item.partition("=")
+        if not sep or not title or not folder:
+            p.error(f"--sweep {item!r}: expected TITLE=DIR")
+        sections.append((title, Path(folder), True))
+    if not sections:
+        p.error("give at least one of --validation, --dynamic, --control, --sweep")
     out = ["# Arbitration evidence: qp:adaptive against Eq. 2 and every baseline", "",
-           "Made by `python benchmarks/arbitration_evidence.py"
-           + (f" --dynamic {args.dynamic}" if args.dynamic else "")
-           + (f" --control {args.control}" if args.control else "") + f" --out {args.out}` from the runs' rows. "
+           "Made by `python benchmarks/arbitration_evidence.py "
+           + " ".join(a for a in (argv if argv is not None else sys.argv[1:])) + "` from the runs' rows. "
            "A stall is a 3 s window within 0.1 m; a *commanded* stall is one in which the operator's received "
            "commands asked for a mean forward speed of at least 0.1 m/s (the issue's \"runs in which the operator "
            "keeps commanding motion\"; `bsc_qp/sim/metrics.py`).", ""]
-    for name, folder, group in (("Dynamic study", args.dynamic, "scenario"), ("Control grid", args.control,
-                                                                              "scenario")):
-        if folder is None:
-            continue
+    for name, folder, grid in sections:
         rows = read_rows(folder / "runs.csv")
         if not rows:
             p.error(f"{folder / 'runs.csv'}: no rows")
         errors = sum(bool(r["error"]) for r in rows)
         out += [f"## {name} ({len(rows)} runs{f', {errors} raised' if errors else ''})", ""]
-        out += _summary_rows(rows, group) + [""]
+        out += _summary_rows(rows, "scenario") + [""]
+        unit = ("pairs are (cell, seed) episodes" if grid else "one pair per operator: the mean over its runs "
+                "(conditions and replicates), since one operator's runs are not independent; manual pairs with "
+                "every controller's run of that operator and replicate")
         out += [f"### {name}: qp:adaptive paired against each controller (Wilcoxon signed-rank, two-sided, Holm over "
-                "this table; a study's manual run pairs with every controller's run of that operator and replicate)",
-                ""] + _paired_rows(rows) + [""]
-        if name == "Control grid":
+                f"this table; {unit})", ""] + _paired_rows(rows, by_operator=not grid) + [""]
+        if grid:
             lines, tally = _cell_rows(rows)
             out += ["### Per cell: qp:adaptive against the fastest baseline with full success and no robot-at-fault "
                     "collision in that cell (medians over the cell's seeds)", ""]
