@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import shlex
 import statistics
 import sys
 from collections import defaultdict
@@ -196,7 +197,7 @@ def main(argv: list[str] | None = None) -> int:
         p.error("give at least one of --validation, --dynamic, --control, --sweep")
     out = ["# Arbitration evidence: qp:adaptive against Eq. 2 and every baseline", "",
            "Made by `python benchmarks/arbitration_evidence.py "
-           + " ".join(a for a in (argv if argv is not None else sys.argv[1:])) + "` from the runs' rows. "
+           + shlex.join(argv if argv is not None else sys.argv[1:]) + "` from the runs' rows. "
            "A stall is a 3 s window within 0.1 m; a *commanded* stall is one in which the operator's received "
            "commands asked for a mean forward speed of at least 0.1 m/s (the issue's \"runs in which the operator "
            "keeps commanding motion\"; `bsc_qp/sim/metrics.py`).", ""]
