@@ -89,8 +89,10 @@ def _other_pass(checkout: Path, episodes: int, scenario: str, controller: str,
     return stages, rtf
 
 
-def compare(against: Path, passes: int, episodes: int, scenario: str, controller: str, cpu: bool = False) -> str:
-    """Interleaved passes here and on ``against``: the quietest pass of each, spreads and ratios (Markdown)."""
+def compare(against: Path, passes: int, episodes: int, scenario: str, controller: str, cpu: bool = False,
+            plot: Path | None = None) -> str:
+    """Interleaved passes here and on ``against``: the quietest pass of each, spreads and ratios (Markdown);
+    with ``plot``, the per-stage bars of both quietest passes as a PNG there."""
     _other_pass(against, 1, scenario, controller)  # warm-up of the other side's caches (bytecode)
     here: list[tuple[dict[str, float], list[float]]] = []
     there: list[tuple[dict[str, float], list[float]]] = []
@@ -115,7 +117,37 @@ def compare(against: Path, passes: int, episodes: int, scenario: str, controller
               f"| realtime factor of the quietest pass | {50000.0 / b_lo:.0f}x | {50000.0 / a_lo:.0f}x | "
               f"{b_lo / a_lo:.2f}x faster |",
               f"| median realtime factor, all episodes (set-up included) | {b_rtf:.0f}x | {a_rtf:.0f}x | |", ""]
+    if plot is not None:
+        plot_stages(b, a, plot, "CPU time" if cpu else "wall time", f"{scenario} / {controller}")
     return "\n".join(lines)
+
+
+def plot_stages(before: dict[str, float], after: dict[str, float], path: Path, clock: str, title: str) -> None:
+    """Stacked per-stage cost per tick [us], before and after, as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.0, 2.6))
+    colours = plt.get_cmap("tab10").colors
+    for row, stages in enumerate((after, before)):
+        left = 0.0
+        for i, k in enumerate(STAGES):
+            ax.barh(row, stages[k], left=left, color=colours[i], label=k if row == 0 else None)
+            if stages[k] > 40:
+                ax.text(left + stages[k] / 2, row, f"{stages[k]:.0f}", ha="center", va="center", fontsize=8)
+            left += stages[k]
+        ax.text(left + 8, row, f"{left:.0f} us = {50000.0 / left:.0f}x", va="center", fontsize=9)
+    ax.set_yticks([0, 1], ["after", "before"])
+    ax.set_xlabel(f"{clock} per 20 Hz control tick [us] (quietest interleaved pass)")
+    ax.set_xlim(0, 1.25 * sum(before.values()))
+    ax.set_title(f"Episode tick by stage, {title}", fontsize=10)
+    ax.legend(ncol=6, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.35), frameon=False)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 def top_functions(episodes: int, scenario: str, controller: str, top: int) -> str:
@@ -144,10 +176,11 @@ def main(argv: list[str] | None = None) -> str:
     ap.add_argument("--against", type=Path, help="another checkout to compare with, in interleaved passes")
     ap.add_argument("--passes", type=int, default=5)
     ap.add_argument("--cpu", action="store_true", help="time the stages on CPU time (shared, loaded machines)")
+    ap.add_argument("--plot", type=Path, help="with --against: write the per-stage bars as a PNG here")
     args = ap.parse_args(argv)
     run_episode(args.scenario, args.controller, seed=10_000, record_series=False)  # warm-up
     if args.against is not None:
-        out = compare(args.against, args.passes, args.episodes, args.scenario, args.controller, args.cpu)
+        out = compare(args.against, args.passes, args.episodes, args.scenario, args.controller, args.cpu, args.plot)
         print(out)
         return out
     stages, rtf = stage_table(args.episodes, args.scenario, args.controller)
