@@ -177,6 +177,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--validation", type=Path, help="validation study folder (its runs.csv)")
     p.add_argument("--dynamic", type=Path, help="dynamic study folder (its runs.csv)")
     p.add_argument("--control", type=Path, help="control-benchmark sweep folder (its runs.csv)")
+    p.add_argument("--study", action="append", default=[], metavar="TITLE=DIR",
+                   help="another study folder, reported like the dynamic study under TITLE (repeatable)")
     p.add_argument("--sweep", action="append", default=[], metavar="TITLE=DIR",
                    help="another sweep folder, reported like the control grid under TITLE (repeatable)")
     p.add_argument("--out", type=Path, default=Path("out/benchmarks/arbitration.md"))
@@ -186,13 +188,17 @@ def main(argv: list[str] | None = None) -> int:
         sections.append(("Validation study", args.validation, False))
     if args.dynamic is not None:
         sections.append(("Dynamic study", args.dynamic, False))
+    extra: dict[str, list[tuple[str, Path, bool]]] = {"--study": [], "--sweep": []}
+    for flag, items, grid in (("--study", args.study, False), ("--sweep", args.sweep, True)):
+        for item in items:
+            title, sep, folder = item.rpartition("=")
+            if not sep or not title or not folder:
+                p.error(f"{flag} {item!r}: expected TITLE=DIR")
+            extra[flag].append((title, Path(folder), grid))
+    sections += extra["--study"]
     if args.control is not None:
         sections.append(("Control grid", args.control, True))
-    for item in args.sweep:
-        title, sep, folder = item.partition("=")
-        if not sep or not title or not folder:
-            p.error(f"--sweep {item!r}: expected TITLE=DIR")
-        sections.append((title, Path(folder), True))
+    sections += extra["--sweep"]
     if not sections:
         p.error("give at least one of --validation, --dynamic, --control, --sweep")
     out = ["# Arbitration evidence: qp:adaptive against Eq. 2 and every baseline", "",
