@@ -106,6 +106,17 @@ def _rows(folder: Path) -> dict[tuple, dict[str, Any]]:
     return out
 
 
+def _resume_and_compare(specs, remote, local, address: str, min_kept: int) -> None:
+    """An interrupted study kept at least ``min_kept`` rows (not all); a rerun on ``address`` does only the
+    rest, and the rows equal a local run's."""
+    kept = len(read_rows(remote / "runs.csv"))
+    assert min_kept <= kept < len(specs)
+    counts = execute_runs(specs, remote, episode_fn=fakes.Slow(0.0), executor=address)
+    assert counts["skipped"] == kept and counts["done"] == len(specs) - kept
+    execute_runs(specs, local, episode_fn=fakes.fake_episode)
+    _assert_same_runs(local, remote)
+
+
 def _assert_same_runs(a: Path, b: Path) -> None:
     ra, rb = _rows(a), _rows(b)
     assert ra.keys() == rb.keys()
@@ -238,12 +249,7 @@ def test_sigterm_keeps_finished_rows_and_a_rerun_resumes(cluster, tmp_path):
     with pytest.raises(StudyTerminated) as info:
         execute_runs(specs, remote, episode_fn=fakes.Slow(0.05), executor=cluster.address)
     assert info.value.code == 143
-    kept = len(read_rows(remote / "runs.csv"))
-    assert 4 <= kept < len(specs)
-    counts = execute_runs(specs, remote, episode_fn=fakes.Slow(0.0), executor=cluster.address)
-    assert counts["skipped"] == kept and counts["done"] == len(specs) - kept
-    execute_runs(specs, local, episode_fn=fakes.fake_episode)
-    _assert_same_runs(local, remote)
+    _resume_and_compare(specs, remote, local, cluster.address, min_kept=4)
 
 
 def test_killing_a_worker_mid_study_loses_no_run(tmp_path):
@@ -313,12 +319,7 @@ def test_a_lost_scheduler_stops_the_study_with_its_rows_and_another_cluster_resu
             execute_runs(specs, remote, episode_fn=fakes.Slow(0.1), executor=doomed.address)
     finally:
         doomed.close()
-    kept = len(read_rows(remote / "runs.csv"))
-    assert 3 <= kept < len(specs)
-    counts = execute_runs(specs, remote, episode_fn=fakes.Slow(0.0), executor=cluster.address)
-    assert counts["skipped"] == kept and counts["done"] == len(specs) - kept
-    execute_runs(specs, local, episode_fn=fakes.fake_episode)
-    _assert_same_runs(local, remote)
+    _resume_and_compare(specs, remote, local, cluster.address, min_kept=3)
 
 
 def test_a_cluster_without_workers_is_waited_for_with_a_warning(tmp_path, capsys):
