@@ -25,17 +25,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._checks import positive
+from ._checks import check_fields
 from .types import Pose2D, Twist
 
 __all__ = ["RobotModel", "DifferentialDrive", "Omnidirectional", "integrate_arc"]
 
 #: Violations below this [m/s or rad/s] are round-off, not a breach of a limit.
 _ROUND_OFF = 1e-12
-
-
-def _positive(name: str, value: float) -> None:
-    positive(name, value)
 
 
 def integrate_arc(pose: Pose2D, v: float, w: float, dt: float, vy: float = 0.0) -> Pose2D:
@@ -94,8 +90,7 @@ class RobotModel:
     n_u: int = field(default=0, init=False, repr=False)
 
     def __post_init__(self) -> None:
-        for name in ("max_linear", "max_angular", "max_linear_accel", "max_angular_accel", "radius"):
-            _positive(name, getattr(self, name))
+        check_fields(self, positive=("max_linear", "max_angular", "max_linear_accel", "max_angular_accel", "radius"))
 
     # --- interface ---------------------------------------------------------
     def jacobian(self, theta: float) -> np.ndarray:
@@ -268,8 +263,7 @@ class DifferentialDrive(RobotModel):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for name in ("wheel_radius", "track_width", "max_wheel_speed"):
-            _positive(name, getattr(self, name))
+        check_fields(self, positive=("wheel_radius", "track_width", "max_wheel_speed"))
         object.__setattr__(self, "n_u", 2)
         rim = self.wheel_radius * self.max_wheel_speed  # wheel rim speed limit [m/s]
         half = 0.5 * self.track_width
@@ -450,8 +444,7 @@ class Omnidirectional(RobotModel):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for name in ("wheel_radius", "wheel_lever", "max_wheel_speed"):
-            _positive(name, getattr(self, name))
+        check_fields(self, positive=("wheel_radius", "wheel_lever", "max_wheel_speed"))
         object.__setattr__(self, "n_u", 3)
         rows = [np.eye(3)[i] * sgn for i in range(3) for sgn in (1.0, -1.0)]
         h = [self.max_linear, self.max_linear, self.max_linear, self.max_linear, self.max_angular, self.max_angular]

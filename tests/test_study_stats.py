@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,7 +17,19 @@ from bsc_qp.study.design import (
     plan_dynamic,
     plan_validation,
 )
-from bsc_qp.study.stats import PAPER_HYPOTHESES, controller_comparisons, paired_test, paper_hypotheses, rank_biserial
+from bsc_qp.study.stats import (
+    DESCRIBE_STATISTICS,
+    PAPER_HYPOTHESES,
+    SWEEP_STATISTICS,
+    controller_comparisons,
+    describe,
+    paired_test,
+    paper_hypotheses,
+    rank_biserial,
+    summarise,
+)
+from bsc_qp.study.store import read_rows
+from bsc_qp.study.sweep_report import aggregate
 
 
 def test_wilcoxon_hand_computed_small_case():
@@ -173,3 +187,51 @@ def test_parse_controllers():
     assert parse_controllers("qp, linear,qp") == ("qp", "linear")
     with pytest.raises(ValueError, match="linear-angular"):
         parse_controllers("qp,lqr")
+
+
+# -- the one group summary (stats.summarise): the committed reports regenerate unchanged -------------------------
+ROOT = Path(__file__).resolve().parents[1]
+_SWEEP_GROUP_KEYS = ("scenario", "controller", "drift_model", "delay_s", "visual_delay_s", "drift_rad_per_s")
+
+
+def _same(a: object, b: object) -> bool:
+    """Equal as JSON (NaN equal to NaN; floats compared bit for bit through their repr)."""
+    return json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
+
+
+@pytest.mark.parametrize("folder", sorted(p.parent.name for p in (ROOT / "docs" / "results").glob("*/summary.json")))
+def test_describe_regenerates_the_committed_study_summaries(folder: str) -> None:
+    """``describe`` (summarise with DESCRIBE_STATISTICS) of a committed study's runs.csv is its summary.json's."""
+    base = ROOT / "docs" / "results" / folder
+    committed = [d for s in json.loads((base / "summary.json").read_text())["studies"].values() for d in s["describe"]]
+    assert _same(describe(read_rows(base / "runs.csv")), committed)
+
+
+@pytest.mark.parametrize("report", ["control.json", "safety_heldout/safety_heldout.json",
+                                    "arbitration_lab_latency/arbitration_lab_latency.json"])
+def test_aggregate_regenerates_the_committed_sweep_tables(report: str) -> None:
+    """Every pooled and cell group of a committed sweep report, recomputed from its runs.csv by ``aggregate``
+    (summarise with SWEEP_STATISTICS); statistics added after the file was written are not in it."""
+    path = ROOT / "benchmarks" / "results" / report
+    runs = path.parent / ("control_runs" if report == "control.json" else ".") / "runs.csv"
+    rows = read_rows(runs)
+    summary = json.loads(path.read_text())
+    groups = summary["pooled"] + summary["cells"]
+    assert len(groups) > 10
+    for group in groups:
+        keys = {k: group[k] for k in _SWEEP_GROUP_KEYS if k in group}
+        want = {k: v for k, v in group.items() if k not in keys}
+        got = aggregate([r for r in rows if all(r[k] == v for k, v in keys.items())])
+        assert _same({k: got[k] for k in want}, want), keys
+
+
+def test_summarise_missing_values_and_rates() -> None:
+    rows = [{"success": True, "error": "", "time_s": 10.0, "stalled_s": 0.0},
+            {"success": False, "error": "", "time_s": 30.0, "stalled_s": math.nan},
+            {"success": True, "error": "boom", "time_s": math.nan, "stalled_s": 2.0}]
+    out = summarise(rows, SWEEP_STATISTICS, missing=None)
+    assert (out["n"], out["errors"], out["success_rate"]) == (3, 1, 2 / 3)
+    assert out["time_s_median"] == 20.0 and out["time_s_finished_median"] == 10.0
+    assert out["no_stall_rate"] == 1 / 3  # over every run, NaN ones included
+    assert out["robot_at_fault_runs"] == 0 and out["collisions_mean"] is None  # a count, and a column no run has
+    assert math.isnan(summarise([], DESCRIBE_STATISTICS)["success_rate"])

@@ -17,11 +17,11 @@ own keys (``bsc_teleop_topic``, ``bsc_nav_topic``, ``bsc_topic``, ``odom_topic``
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
 from .. import recipes
+from .._checks import Checker
 from ..constraints import SpeedSeparationBarrier
 from ..estimation import ODOMETRY_MODELS
 from ..exceptions import BscQPError
@@ -180,15 +180,21 @@ class NodeSettings:
     controller_params: dict[str, Any] = field(repr=False, default_factory=dict)
 
 
-class _Checker:
-    def __init__(self, params: dict[str, Any]) -> None:
-        self.params = params
-        self.problems: list[str] = []
+def _problem(name: str, value: Any, requirement: str) -> str:
+    """One line of :class:`ParameterError`: ``~name=value: requirement``."""
+    return f"~{name}={value!r}: {requirement}"
 
-    def bad(self, name: str, value: Any, requirement: str) -> None:
-        self.problems.append(f"~{name}={value!r}: {requirement}")
 
-    def _raw(self, name: str) -> Any:
+class _Params:
+    """The node's parameters read by ``a/b`` name (a missing one takes :data:`DEFAULTS`) and checked by the one
+    checker, :class:`bsc_qp._checks.Checker`, in ``collect`` mode: every bad value is kept as one line."""
+
+    def __init__(self) -> None:
+        self.params: dict[str, Any] = {}
+        self.check = Checker(_problem, collect=True)
+        self.problems: list[str] = self.check.problems
+
+    def raw(self, name: str) -> Any:
         node: Any = self.params
         default: Any = DEFAULTS
         for part in name.split("/"):
@@ -197,59 +203,45 @@ class _Checker:
         return default if node is None else node
 
     def text(self, name: str, choices: tuple[str, ...] | None = None) -> str:
-        val = self._raw(name)
-        if not isinstance(val, str) or not val:
-            self.bad(name, val, "must be a non-empty string")
-            return str(DEFAULTS.get(name, ""))
-        if choices is not None and val not in choices:
-            self.bad(name, val, f"must be one of {', '.join(choices)}")
-        return val
+        return self.check.text(name, self.raw(name), choices=choices, default=str(DEFAULTS.get(name, "")))
 
     def flag(self, name: str) -> bool:
-        val = self._raw(name)
-        if not isinstance(val, bool):
-            self.bad(name, val, "must be true or false")
-            return False
-        return val
+        return self.check.flag(name, self.raw(name))
 
-    def number(self, name: str, *, low: float = -math.inf, positive: bool = False, nonneg: bool = False) -> float:
-        val = self._raw(name)
-        if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(float(val)):
-            self.bad(name, val, "must be a finite number")
-            return 1.0
-        val = float(val)
-        if positive and val <= 0.0:
-            self.bad(name, val, "must be > 0")
-        elif nonneg and val < 0.0:
-            self.bad(name, val, "must be >= 0")
-        elif val < low:
-            self.bad(name, val, f"must be >= {low}")
-        return val
+    def number(self, name: str, **bounds: Any) -> float:
+        """A finite number within ``bounds`` (:meth:`Checker.number`'s); 1.0 stands in for a bad one."""
+        return self.check.number(name, self.raw(name), default=1.0, **bounds)
+
+    def positive(self, name: str) -> float:
+        return self.number(name, minimum=0.0, strict=True)
+
+    def nonnegative(self, name: str, maximum: float | None = None) -> float:
+        return self.number(name, minimum=0.0, maximum=maximum)
 
 
-def _normalise(params: dict[str, Any], chk: _Checker) -> dict[str, Any]:
+def _normalise(params: dict[str, Any], chk: _Params) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for key, val in params.items():
         if key in _IGNORED:
             continue
         name = _ALIASES.get(key, key)
         if name in _REPLACED:
-            chk.bad(key, val, f"replaced by {_REPLACED[name]}")
+            chk.check.fail(key, val, f"replaced by {_REPLACED[name]}")
             continue
         if name == "alpha" and isinstance(val, dict) and "law" in val:
-            chk.bad("alpha/law", val["law"], "replaced by ~recipe's :ALPHA (e.g. _recipe:=qp:adaptive, "
+            chk.check.fail("alpha/law", val["law"], "replaced by ~recipe's :ALPHA (e.g. _recipe:=qp:adaptive, "
                     "_recipe:=qp:obstacle-distance)")
             val = {k: v for k, v in val.items() if k != "law"}
         if name not in DEFAULTS:
-            chk.bad(key, val, f"unknown parameter (known: {', '.join(sorted(DEFAULTS))})")
+            chk.check.fail(key, val, f"unknown parameter (known: {', '.join(sorted(DEFAULTS))})")
             continue
         if isinstance(DEFAULTS[name], dict):
             if not isinstance(val, dict):
-                chk.bad(key, val, "must be a namespace (a mapping)")
+                chk.check.fail(key, val, "must be a namespace (a mapping)")
                 continue
             for sub in val:
                 if sub not in DEFAULTS[name] and not (name == "robot" and sub in _ROBOT_FIELDS):
-                    chk.bad(f"{name}/{sub}", val[sub], f"unknown parameter (known: {', '.join(DEFAULTS[name])})")
+                    chk.check.fail(f"{name}/{sub}", val[sub], f"unknown parameter (known: {', '.join(DEFAULTS[name])})")
         out[name] = val
     return out
 
@@ -267,18 +259,16 @@ def load_settings(params: dict[str, Any] | None) -> tuple[NodeSettings, recipes.
         params = {}
     if not isinstance(params, dict):
         raise ParameterError([f"~={params!r}: the parameters must be a mapping"])
-    chk = _Checker({})
+    chk = _Params()
     chk.params = _normalise(params, chk)
     topics = {n: chk.text(n) for n in ("operator_topic", "agent_topic", "odom_topic", "goal_topic", "scan_topic",
                                        "cmd_topic", "corrected_odom_topic", "status_topic", "cmd_frame_id",
                                        "people_topic")}
     scan_velocity = chk.text("scan_velocity", ("auto", "estimate", "off"))
     flags = {n: chk.flag(n) for n in ("operator_stamped", "agent_stamped", "cmd_stamped", "require_scan")}
-    rate = chk.number("rate_hz", positive=True)
-    if rate > 1000.0:
-        chk.bad("rate_hz", rate, "must be <= 1000 Hz")
-    nums = {n: chk.number(n, positive=True) for n in ("odom_timeout_s", "scan_timeout_s", "people_timeout_s")}
-    max_latency = chk.number("max_latency_s", nonneg=True)
+    rate = chk.number("rate_hz", minimum=0.0, strict=True, maximum=1000.0, unit="Hz")
+    nums = {n: chk.positive(n) for n in ("odom_timeout_s", "scan_timeout_s", "people_timeout_s")}
+    max_latency = chk.nonnegative("max_latency_s")
     offset = ScanOffset(chk.number("scan_offset/x"), chk.number("scan_offset/y"), chk.number("scan_offset/yaw"))
     ctrl_params = _controller_params(chk)
     built: recipes.Built | None = None
@@ -286,9 +276,9 @@ def load_settings(params: dict[str, Any] | None) -> tuple[NodeSettings, recipes.
         try:
             built = build_recipe(ctrl_params)
         except BscQPError as exc:  # a value the core's own checks reject (e.g. an unknown backend)
-            chk.problems.append(f"~recipe={ctrl_params['recipe']!r}: {exc}")
+            chk.check.fail("recipe", ctrl_params["recipe"], str(exc))
         except (TypeError, ValueError) as exc:
-            chk.problems.append(f"~recipe={ctrl_params['recipe']!r}: {exc}")
+            chk.check.fail("recipe", ctrl_params["recipe"], str(exc))
     if chk.problems or built is None:
         raise ParameterError(chk.problems)
     settings = NodeSettings(
@@ -306,40 +296,38 @@ def load_settings(params: dict[str, Any] | None) -> tuple[NodeSettings, recipes.
     return settings, built
 
 
-def _controller_params(chk: _Checker) -> dict[str, Any]:
+def _controller_params(chk: _Params) -> dict[str, Any]:
     spec = chk.text("recipe")
     try:
         recipe = recipes.parse(spec)
     except BscQPError as exc:
-        chk.bad("recipe", spec, str(exc))
+        chk.check.fail("recipe", spec, str(exc))
         recipe = recipes.parse("paper")
     preset = chk.text("robot/preset", ("jackal", "turtlebot2"))
     robot_over: dict[str, float] = {}
     robot_ns = chk.params.get("robot", {}) if isinstance(chk.params.get("robot"), dict) else {}
     for name in _ROBOT_FIELDS:
         if name in robot_ns:
-            robot_over[name] = chk.number(f"robot/{name}", positive=True)
-    alpha = {"d0": chk.number("alpha/d0", positive=True), "delta0": chk.number("alpha/delta0", positive=True),
+            robot_over[name] = chk.positive(f"robot/{name}")
+    alpha = {"d0": chk.positive("alpha/d0"), "delta0": chk.positive("alpha/delta0"),
              "difference": chk.text("alpha/difference", ("yaw", "twist")),
-             "literal_eq1": chk.flag("alpha/literal_eq1"), "c0": chk.number("alpha/c0", positive=True),
-             "alpha_min": chk.number("alpha/alpha_min", nonneg=True), "value": chk.number("alpha/value", nonneg=True)}
-    for name in ("alpha_min", "value"):
-        if float(alpha[name]) > 1.0:  # type: ignore[arg-type]
-            chk.bad(f"alpha/{name}", alpha[name], "must be in [0, 1]")
+             "literal_eq1": chk.flag("alpha/literal_eq1"), "c0": chk.positive("alpha/c0"),
+             "alpha_min": chk.nonnegative("alpha/alpha_min", maximum=1.0),
+             "value": chk.nonnegative("alpha/value", maximum=1.0)}
     barrier = {"enabled": chk.flag("barrier/enabled"),
-               "safety_distance_m": chk.number("barrier/safety_distance_m", nonneg=True),
-               "decay_rate_per_s": chk.number("barrier/decay_rate_per_s", nonneg=True),
-               "max_points": chk.number("barrier/max_points", positive=True),
-               "influence_m": chk.number("barrier/influence_m", positive=True)}
+               "safety_distance_m": chk.nonnegative("barrier/safety_distance_m"),
+               "decay_rate_per_s": chk.nonnegative("barrier/decay_rate_per_s"),
+               "max_points": chk.positive("barrier/max_points"),
+               "influence_m": chk.positive("barrier/influence_m")}
     if barrier["max_points"] != int(barrier["max_points"]):
-        chk.bad("barrier/max_points", barrier["max_points"], "must be an integer")
+        chk.check.fail("barrier/max_points", barrier["max_points"], "must be an integer")
     return {
         "recipe": recipe.spec, "robot": preset, "robot_overrides": robot_over, "alpha": alpha,
         "priority": chk.text("priority", ("strict", "weighted")), "barrier": barrier,
         "odometry_model": chk.text("estimator/odometry_model", ODOMETRY_MODELS),
         "backend": chk.text("backend"),
-        "operator_timeout_s": chk.number("operator_timeout_s", positive=True),
-        "autonomy_timeout_s": chk.number("autonomy_timeout_s", positive=True),
+        "operator_timeout_s": chk.positive("operator_timeout_s"),
+        "autonomy_timeout_s": chk.positive("autonomy_timeout_s"),
         "on_operator_loss": chk.text("on_operator_loss", ("autonomy", "brake")),
     }
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import warnings
 import zlib
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -27,6 +27,8 @@ from .store import operator_id, operator_sort_key
 __all__ = [
     "ALPHA_LEVEL",
     "BOOTSTRAP_RESAMPLES",
+    "CLOSE_M",
+    "DESCRIBE_STATISTICS",
     "EXACT_PERMUTATION_MAX_N",
     "COMPARISON_METRICS",
     "PAIRS_ALL",
@@ -36,6 +38,8 @@ __all__ = [
     "POOLED_SCOPE",
     "PairedResult",
     "PaperHypothesis",
+    "SWEEP_STATISTICS",
+    "Statistic",
     "bootstrap_median_ci",
     "can_reject",
     "cluster_bootstrap_median_ci",
@@ -50,6 +54,7 @@ __all__ = [
     "paper_hypotheses",
     "rank_biserial",
     "stable_seed",
+    "summarise",
 ]
 
 #: Significance level of every test (paper Sec. VI: "tested at the 5% significance level").
@@ -613,47 +618,108 @@ def controller_comparisons(
     return out
 
 
-def _q(values: np.ndarray, q: float) -> float:
-    return float(np.quantile(values, q)) if values.size else math.nan
+@dataclass(frozen=True)
+class Statistic:
+    """One number of a group summary (:func:`summarise`): ``reduce`` of the group's ``metric`` values.
+
+    Attributes:
+        key: Its name in the summary, e.g. ``"time_s_median"``.
+        metric: The runs' column, e.g. ``"time_s"`` (a run without it counts as NaN).
+        reduce: Values -> the number (a Python float or int).
+        finished_only: Over the runs that reached the goal only.
+        finite: Over the finite values only (False: every run's value, NaN included, e.g. a rate over all runs).
+        always: Reduce an empty array too (a count); else a group without a value gets the summary's ``missing``.
+    """
+
+    key: str
+    metric: str
+    reduce: Callable[[np.ndarray], Any]
+    finished_only: bool = False
+    finite: bool = True
+    always: bool = False
+
+
+def _median(v: np.ndarray) -> float:
+    return float(np.median(v))
+
+
+def _mean(v: np.ndarray) -> float:
+    return float(np.mean(v))
+
+
+def _quantile(q: float) -> Callable[[np.ndarray], float]:
+    def reduce(v: np.ndarray) -> float:
+        return float(np.quantile(v, q))
+    return reduce
+
+
+def _column(rows: Sequence[Mapping[str, Any]], metric: str) -> np.ndarray:
+    return np.array([float(v) if (v := r.get(metric)) is not None else math.nan for r in rows], dtype=float)
+
+
+def summarise(rows: Sequence[Mapping[str, Any]], statistics: Sequence[Statistic], *,
+              missing: float | None = math.nan) -> dict[str, Any]:
+    """The one group summary: ``n``, ``errors`` (runs that raised), ``success_rate``, then each statistic.
+
+    Args:
+        rows: The group's runs (``runs.csv`` rows).
+        statistics: What to compute, in the order of the result's keys.
+        missing: The value of a statistic (and of ``success_rate``) without any value to reduce.
+    """
+    n = len(rows)
+    finished = [r for r in rows if r["success"]]
+    out: dict[str, Any] = {"n": n, "errors": sum(1 for r in rows if r["error"]),
+                           "success_rate": len(finished) / n if n else missing}
+    for s in statistics:
+        v = _column(finished if s.finished_only else rows, s.metric)
+        if s.finite:
+            v = v[np.isfinite(v)]
+        out[s.key] = s.reduce(v) if v.size or s.always else missing
+    return out
+
+
+#: :func:`describe`'s statistics (the study reports' ``summary.json``).
+DESCRIBE_STATISTICS: tuple[Statistic, ...] = (
+    *(Statistic(f"{m}_{q}", m, _quantile(f)) for m in ("time_s", "distance_m")
+      for q, f in (("median", 0.5), ("q1", 0.25), ("q3", 0.75))),
+    *(Statistic(f"{m}_mean", m, _mean) for m in ("collisions", "robot_at_fault_collisions", "fallback_count")),
+    *(Statistic(f"{m}_median", m, _quantile(0.5)) for m in ("min_clearance_m", "mean_alpha")),
+)
+
+#: The safety distance the close-rate statistics count against [m] (the obstacle barrier's default,
+#: ``World.close_distance_m``).
+CLOSE_M = 0.05
+
+#: A sweep report's statistics of a group (its ``pooled`` and ``cells`` tables, ``bsc_qp.study.sweep_report``).
+SWEEP_STATISTICS: tuple[Statistic, ...] = (
+    Statistic("collisions_mean", "collisions", _mean),
+    Statistic("robot_at_fault_collisions_mean", "robot_at_fault_collisions", _mean),
+    Statistic("robot_at_fault_runs", "robot_at_fault_collisions", lambda v: int(np.sum(v > 0)), always=True),
+    Statistic("person_approaching_collisions_mean", "person_approaching_collisions", _mean),
+    *(Statistic(f"{who}_approaching_close_rate", f"{who}_approaching_min_clearance_m",
+                lambda v: float(np.mean(v < CLOSE_M))) for who in ("robot", "person")),
+    Statistic("time_s_median", "time_s", _median),
+    Statistic("time_s_finished_median", "time_s", _median, finished_only=True),
+    Statistic("stalled_s_median", "stalled_s", _median),
+    Statistic("stalled_s_max", "stalled_s", lambda v: float(np.max(v))),
+    Statistic("no_stall_rate", "stalled_s", lambda v: int(np.sum(v == 0.0)) / v.size, finite=False),
+    *(Statistic(f"{m}_median", m, _median) for m in ("operator_deviation", "distance_m", "min_clearance_m")),
+)
 
 
 def describe(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     """Per (study, scenario, condition, controller): counts, success rate, medians and IQRs.
 
     Returns:
-        One dict per group, in first-appearance order: ``n``, ``errors`` (runs that raised),
-        ``success_rate``, ``time_s_median``/``_q1``/``_q3``, ``distance_m_median``/``_q1``/``_q3``,
-        ``collisions_mean``, ``robot_at_fault_collisions_mean``, ``min_clearance_m_median``,
-        ``mean_alpha_median``, ``fallback_count_mean``.
+        One dict per group, in first-appearance order: ``study``, ``scenario``, ``condition``,
+        ``controller`` and :func:`summarise` with :data:`DESCRIBE_STATISTICS`: ``n``, ``errors`` (runs
+        that raised), ``success_rate``, ``time_s_median``/``_q1``/``_q3``, ``distance_m_median``/``_q1``/
+        ``_q3``, ``collisions_mean``, ``robot_at_fault_collisions_mean``, ``fallback_count_mean``,
+        ``min_clearance_m_median``, ``mean_alpha_median`` (NaN without a value).
     """
     groups: dict[tuple, list[Mapping[str, Any]]] = {}
     for r in rows:
         groups.setdefault((r["study"], r["scenario"], r["condition"], r["controller"]), []).append(r)
-    out: list[dict[str, Any]] = []
-    for (study, scenario, condition, controller), rs in groups.items():
-
-        def col(name: str, rs: list[Mapping[str, Any]] = rs) -> np.ndarray:
-            v = np.array([float(r[name]) for r in rs], dtype=float)
-            return v[np.isfinite(v)]
-
-        d: dict[str, Any] = {
-            "study": study,
-            "scenario": scenario,
-            "condition": condition,
-            "controller": controller,
-            "n": len(rs),
-            "errors": sum(1 for r in rs if r["error"]),
-            "success_rate": sum(1 for r in rs if r["success"]) / len(rs),
-        }
-        for name in ("time_s", "distance_m"):
-            v = col(name)
-            d[f"{name}_median"] = _q(v, 0.5)
-            d[f"{name}_q1"] = _q(v, 0.25)
-            d[f"{name}_q3"] = _q(v, 0.75)
-        for name in ("collisions", "robot_at_fault_collisions", "fallback_count"):
-            v = col(name)
-            d[f"{name}_mean"] = float(v.mean()) if v.size else math.nan
-        for name in ("min_clearance_m", "mean_alpha"):
-            d[f"{name}_median"] = _q(col(name), 0.5)
-        out.append(d)
-    return out
+    return [{"study": study, "scenario": scenario, "condition": condition, "controller": controller,
+             **summarise(rs, DESCRIBE_STATISTICS)}
+            for (study, scenario, condition, controller), rs in groups.items()]

@@ -35,6 +35,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .stats import SWEEP_STATISTICS, holm, paired_test, summarise
 from .store import write_bytes_atomic, write_json_atomic
 from .tables import fmt, table
 
@@ -69,8 +70,6 @@ def paired_table(rows: Sequence[Row], scenarios: Sequence[str], controllers: Seq
     Pairs are runs of the same (scenario, condition, operator, replicate); runs that raised are left out.
     The ``qp_*`` fields hold the reference controller's numbers (named for the benchmark's default).
     """
-    from .stats import holm, paired_test
-
     chosen = set(metrics) if metrics is not None else {m for m, _, _ in PAIRED}
     by_key = {(r["scenario"], r["condition"], r["operator"], r["replicate"], r["controller"]): r
               for r in rows if not r["error"]}
@@ -113,45 +112,10 @@ def _finite(rows: Sequence[Row], key: str) -> np.ndarray:
     return v[np.isfinite(v)]
 
 
-def _stat(rows: Sequence[Row], key: str, fn: Any) -> float | None:
-    v = _finite(rows, key)
-    return float(fn(v)) if v.size else None
-
-
-#: The safety distance the close-rate columns count against [m] (the obstacle barrier's default,
-#: ``World.close_distance_m``).
-CLOSE_M = 0.05
-
-
-def _close_rate(rows: Sequence[Row], key: str) -> float | None:
-    """Share of the runs that have ``key`` whose value is below :data:`CLOSE_M` (None: no run has it)."""
-    v = _finite(rows, key)
-    return float(np.mean(v < CLOSE_M)) if v.size else None
-
-
 def aggregate(rows: Sequence[Row]) -> dict[str, Any]:
-    """Counts, rates, means and medians of a group of runs (None where no run has the value)."""
-    n = len(rows)
-    finished = [r for r in rows if r["success"]]
-    return {
-        "n": n,
-        "errors": sum(1 for r in rows if r["error"]),
-        "success_rate": len(finished) / n if n else None,
-        "collisions_mean": _stat(rows, "collisions", np.mean),
-        "robot_at_fault_collisions_mean": _stat(rows, "robot_at_fault_collisions", np.mean),
-        "robot_at_fault_runs": int(np.sum(_finite(rows, "robot_at_fault_collisions") > 0)),
-        "person_approaching_collisions_mean": _stat(rows, "person_approaching_collisions", np.mean),
-        "robot_approaching_close_rate": _close_rate(rows, "robot_approaching_min_clearance_m"),
-        "person_approaching_close_rate": _close_rate(rows, "person_approaching_min_clearance_m"),
-        "time_s_median": _stat(rows, "time_s", np.median),
-        "time_s_finished_median": _stat(finished, "time_s", np.median),
-        "stalled_s_median": _stat(rows, "stalled_s", np.median),
-        "stalled_s_max": _stat(rows, "stalled_s", np.max),
-        "no_stall_rate": (sum(1 for r in rows if _value(r, "stalled_s") == 0.0) / n if n else None),
-        "operator_deviation_median": _stat(rows, "operator_deviation", np.median),
-        "distance_m_median": _stat(rows, "distance_m", np.median),
-        "min_clearance_m_median": _stat(rows, "min_clearance_m", np.median),
-    }
+    """Counts, rates, means and medians of a group of runs: :func:`bsc_qp.study.stats.summarise` with
+    :data:`~bsc_qp.study.stats.SWEEP_STATISTICS` (None where no run has the value)."""
+    return summarise(rows, SWEEP_STATISTICS, missing=None)
 
 
 def _cells(sweep: Sweep, rows: Sequence[Row]) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
