@@ -53,7 +53,7 @@ from .context import TickContext
 from .controller import ControlResult, SharedController, braking_result
 from .deflection import ObstacleDeflection
 from .exceptions import ConfigurationError, InvalidInput, SolverFailure
-from .inputs import TickInputs, check_inputs, check_real
+from .inputs import TickInputs, _check_inputs, check_real
 from .kinematics import DifferentialDrive, RobotModel
 from .lexicographic import LexicographicStage
 from .state import unchanged
@@ -191,8 +191,8 @@ class BlendedQPController(SharedController):
         Raises:
             InvalidInput: On malformed input (``build_qp`` never falls back).
         """
-        inp = check_inputs(pose, operator, autonomy, goal, obstacles, dt, obstacle_velocities=obstacle_velocities,
-                           holonomic=self._holonomic)
+        inp = _check_inputs(self._kernels, pose, operator, autonomy, goal, obstacles, dt, 0.0, 0.0,
+                            obstacle_velocities, None, self._holonomic)
         op, ag = inp.operator, inp.autonomy
         if op is None or ag is None:
             raise InvalidInput("operator" if op is None else "autonomy", None, "build_qp needs both commands")

@@ -47,9 +47,10 @@ from typing import Any, Literal
 
 import numpy as np
 
+from . import _compiled
 from .alpha import AlphaContext, AlphaLaw, EnesBookAlpha, as_alpha_law, clip_alpha
 from .exceptions import BscQPError, ConfigurationError, InvalidInput, TickFailure
-from .inputs import EMPTY_OBSTACLES, TickInputs, check_inputs, check_twist, fallback_dt
+from .inputs import EMPTY_OBSTACLES, TickInputs, _check_inputs, check_twist, fallback_dt
 from .kinematics import RobotModel
 from .types import Pose2D, Twist
 
@@ -158,6 +159,8 @@ class SharedController:
         self.on_operator_loss = on_operator_loss
         self._holonomic = robot.n_u == 3
         self._u_prev = np.zeros(robot.n_u)
+        #: the compiled core kernels when selected and built at construction (:mod:`bsc_qp._compiled`), else None
+        self._kernels = _compiled.compiled()
 
     # ------------------------------------------------------------------ state
     @property
@@ -228,9 +231,9 @@ class SharedController:
         """
         t0 = time.perf_counter()
         try:
-            inp = check_inputs(
-                pose, operator, autonomy, goal, obstacles, dt, operator_age_s, autonomy_age_s, obstacle_velocities,
-                operator_latency_s, holonomic=self._holonomic,
+            inp = _check_inputs(
+                self._kernels, pose, operator, autonomy, goal, obstacles, dt, operator_age_s, autonomy_age_s,
+                obstacle_velocities, operator_latency_s, self._holonomic,
             )
         except InvalidInput as bad:
             if self.strict:

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _compiled
 from .exceptions import InvalidInput
 from .types import Pose2D, Twist
 
@@ -247,6 +248,16 @@ def check_inputs(
     Raises:
         InvalidInput: The first bad field, named, with the value and the problem.
     """
+    return _check_inputs(_compiled.compiled(), pose, operator, autonomy, goal, obstacles, dt, operator_age_s,
+                         autonomy_age_s, obstacle_velocities, operator_latency_s, holonomic)
+
+
+def _check_inputs(
+    kern: Any, pose: Any, operator: Any, autonomy: Any, goal: Any, obstacles: Any, dt: Any, operator_age_s: Any,
+    autonomy_age_s: Any, obstacle_velocities: Any, operator_latency_s: Any, holonomic: bool,
+) -> TickInputs:
+    """:func:`check_inputs` with the obstacle distances computed by ``kern`` (the compiled core kernels, the same
+    numbers in one pass) or, for None, by numpy (a controller passes the choice it was built with)."""
     field, value = "pose", pose
     try:
         p = _pose(pose)
@@ -269,12 +280,17 @@ def check_inputs(
                 vel = None
         field, value = "obstacles", obstacles
         if obs.shape[0]:
-            x, y = obs[:, 0], obs[:, 1]
-            dist = np.sqrt(x * x + y * y)  # (a coordinate beyond ~1e154 m overflows here: inf, bad input below)
-            dmin, dmax = float(dist.min()), float(dist.max())
+            if kern is not None and obs.flags.c_contiguous and (vel is None or vel.flags.c_contiguous):
+                dist = np.empty(obs.shape[0])  # the same numbers as the numpy lines below, in one pass
+                dmin, dmax, vel_ok = kern.points_dist(dist, obs, vel, MAX_SPEED)
+            else:
+                x, y = obs[:, 0], obs[:, 1]
+                dist = np.sqrt(x * x + y * y)  # (a coordinate beyond ~1e154 m overflows here: inf, bad input below)
+                dmin, dmax = float(dist.min()), float(dist.max())
+                vel_ok = vel is None or bool(-MAX_SPEED <= vel.min() and vel.max() <= MAX_SPEED)
             if not dmax <= MAX_COORDINATE:  # NaN fails this comparison too
                 raise InvalidInput("obstacles", obstacles, f"contains NaN, inf or a point beyond {MAX_COORDINATE:g} m")
-            if vel is not None and not (-MAX_SPEED <= vel.min() and vel.max() <= MAX_SPEED):
+            if not vel_ok:
                 raise InvalidInput("obstacle_velocities", obstacle_velocities,
                                    f"contains NaN, inf or a magnitude > {MAX_SPEED:g} m/s")
         else:

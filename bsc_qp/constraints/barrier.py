@@ -35,7 +35,7 @@ from .._checks import nonnegative, positive
 from ..context import TickContext
 from ..exceptions import ConfigurationError
 from ..kinematics import RobotModel
-from .base import Constraint, FillReport
+from .base import Constraint, FillReport, RowFiller
 
 __all__ = ["ObstacleBarrier"]
 
@@ -167,3 +167,60 @@ class ObstacleBarrier(Constraint):
         G[m, 3] = -1.0
         h[m] = 0.0
         return FillReport(k, inp.obstacles_in_robot.shape[0] - k, _CENTRE_NOTE if centre else None, pts)
+
+    def bind(self, robot: RobotModel, G: np.ndarray, h: np.ndarray) -> RowFiller:
+        """The per-tick fill. With the compiled kernels (``bsc_qp._core_kernels``) and the class's own
+        :meth:`fill` and :meth:`select`, a fill that writes the generic fill's rows and report bit for bit in a
+        few calls: the range filter, the rows and the padding in C, numpy's ``arctan2`` for the sector choice and
+        numpy's ``matmul`` for the heading's rotation (both as the generic fill calls them); otherwise (a
+        subclass, the numpy references, inputs that are not C-contiguous) the generic :meth:`fill`."""
+        generic = super().bind(robot, G, h)
+        kern = self._kernels
+        own = type(self).fill is ObstacleBarrier.fill and type(self).select is ObstacleBarrier.select
+        if kern is None or not own or not (G.flags.c_contiguous and h.flags.c_contiguous):
+            return generic
+        m = self.max_points
+        normals, chosen, rot = np.empty((m, 2)), np.empty(m, dtype=np.int64), np.empty((2, 2))
+        rows = [(normals[:k], G[:k, :2]) for k in range(m + 1)]  # the matmul's operands for k rows
+        room: list[np.ndarray] = []  # the range filter's outputs (idx, points, dist, velocities), grown as needed
+        gather, write_rows, choose, arctan2, matmul = kern.barrier_gather, kern.barrier_rows, kern.barrier_select, \
+            np.arctan2, np.matmul
+
+        def fill_compiled(ctx: TickContext) -> FillReport:
+            inp = ctx.inputs
+            pts, dist, vel = inp.obstacles_in_robot, inp.obstacle_dist, inp.obstacle_velocities
+            if not (pts.flags.c_contiguous and dist.flags.c_contiguous and (vel is None or vel.flags.c_contiguous)):
+                return self.fill(ctx, G, h)
+            n = pts.shape[0]
+            rs = robot.radius + self.safety_distance_m
+            reach = robot.radius + self.safety_distance_m + self.influence_m
+            centre = False
+            report: np.ndarray | None = pts  # the input itself when every point has a row, in input order
+            if n and not (inp.obstacle_dist_min > 1e-9 and inp.obstacle_dist_max <= reach):
+                centre = inp.obstacle_dist_min <= 1e-9
+                if not room or room[0].shape[0] < n:
+                    cap = max(2 * n, 64)
+                    room[:] = [np.empty(cap, dtype=np.int64), np.empty((cap, 2)), np.empty(cap), np.empty((cap, 2))]
+                n = gather(room[0], room[1], room[2], None if vel is None else room[3], pts, dist, vel, reach)
+                pts, dist = room[1][:n], room[2][:n]
+                vel = None if vel is None else room[3][:n]
+                report = None
+            sel = None
+            k = n
+            if n > m:
+                k = choose(chosen, arctan2(pts[:, 1], pts[:, 0]), dist, m, reach)
+                if k < 0:  # a bearing that is not finite: the generic fill's numpy path
+                    return self.fill(ctx, G, h)
+                sel = chosen[:k]
+                report = None
+            points = np.empty((k, 2)) if report is None else None
+            dt = ctx.dt
+            gamma = min(1.0, self.decay_rate(robot) * dt)
+            write_rows(G, h, normals, rot, points, pts, dist, vel, sel, k, rs, gamma / dt, ctx.cos, ctx.sin)
+            if k:
+                nk, gk = rows[k]
+                matmul(nk, rot, out=gk)
+            total = inp.obstacles_in_robot.shape[0]
+            return FillReport(k, total - k, _CENTRE_NOTE if centre else None, report if points is None else points)
+
+        return fill_compiled

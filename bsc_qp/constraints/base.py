@@ -29,6 +29,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from .. import _compiled
 from ..context import TickContext
 from ..kinematics import DifferentialDrive, RobotModel
 
@@ -145,10 +146,15 @@ class ActuatorRows(Constraint):
         col0, col1 = G[:, 0], G[:, 1]
         bounds = self.bind_bounds(robot, h)
         mul = np.multiply
+        kern = _compiled.compiled()
+        columns = kern.actuator_columns if kern is not None and G.flags.c_contiguous else None
 
         def fill_differential_drive(ctx: TickContext) -> FillReport | None:
-            mul(g_v, ctx.cos, out=col0)
-            mul(g_v, ctx.sin, out=col1)
+            if columns is not None:  # the same products, both columns in one compiled call
+                columns(G, g_v, ctx.cos, ctx.sin)
+            else:
+                mul(g_v, ctx.cos, out=col0)
+                mul(g_v, ctx.sin, out=col1)
             if bounds is not None:
                 bounds(ctx)
             return None
