@@ -1,10 +1,13 @@
 """Which implementation of the core controller's hot paths runs: the compiled kernel or the numpy reference.
 
 The optional C extension ``bsc_qp._core_kernels`` (``bsc_qp/_core_kernels.c``, built by ``pip install`` when a C
-compiler is there) holds compiled forms of a few per-tick steps of the core - so far the obstacle barrier's
-sector choice (:meth:`~bsc_qp.constraints.ObstacleBarrier.select`) - doing the same IEEE operations in the same
-order as the numpy code next to its caller, which stays as the reference (``tests/test_core_kernels.py`` compares
-them). Without the extension the references run; results are the same either way.
+compiler is there) holds compiled forms of a few per-tick steps of the core - the input check's obstacle distances
+(:func:`~bsc_qp.inputs.check_inputs`), the obstacle barrier's range filter, rows and sector choice (the fill
+:meth:`~bsc_qp.constraints.ObstacleBarrier.bind` binds, :meth:`~bsc_qp.constraints.ObstacleBarrier.select`) and
+the differential drive's actuator rows - doing the same IEEE operations in the same order as the numpy code next
+to its caller, which stays as the reference (``tests/test_core_kernels.py`` compares them). ``sin``, ``cos``,
+``arctan2`` and matrix products stay in numpy (numpy's SIMD versions and BLAS may round otherwise). Without the
+extension the references run; results are the same either way.
 
 ``BSC_QP_KERNELS`` in the environment (read at import; ``auto`` by default, ``numpy`` for the references,
 ``compiled`` to require the extension) selects for the core as for the simulator (:mod:`bsc_qp.sim.kernels`,
@@ -31,9 +34,11 @@ class KernelSwitch:
     Args:
         module: The extension's dotted name, imported here; an ImportError leaves it unbuilt (the references
             run) and keeps the reason.
+        needs: Functions the callers use: a build that lacks one (an older ``.so`` left by an earlier install)
+            counts as unbuilt, with the reason, instead of failing when a caller looks it up.
     """
 
-    def __init__(self, module: str) -> None:
+    def __init__(self, module: str, needs: tuple[str, ...] = ()) -> None:
         self.module = module
         self.mode = "auto"
         self.why = ""
@@ -43,6 +48,10 @@ class KernelSwitch:
         except ImportError as exc:  # no compiler at install time: the numpy references run
             self.ext = None
             self.why = str(exc)
+        missing = [name for name in needs if self.ext is not None and not hasattr(self.ext, name)]
+        if missing:
+            self.ext = None
+            self.why = f"{module} is an older build without {', '.join(missing)}; rebuild it (pip install -e .)"
 
     def use(self, mode: str) -> None:
         """Select the implementation for objects built from now on.
@@ -63,8 +72,9 @@ class KernelSwitch:
         return None if self.mode == "numpy" else self.ext
 
 
-#: The core's switch (the obstacle barrier's sector choice).
-CORE = KernelSwitch("bsc_qp._core_kernels")
+#: The core's switch (the input check's distances, the obstacle barrier's rows and sector choice, the actuator rows).
+CORE = KernelSwitch("bsc_qp._core_kernels",
+                    needs=("barrier_select", "points_dist", "barrier_gather", "barrier_rows", "actuator_columns"))
 _ext, _why = CORE.ext, CORE.why
 
 

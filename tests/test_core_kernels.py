@@ -308,3 +308,13 @@ def test_compiled_and_numpy_controllers_give_the_same_ticks(seed: int) -> None:
                 assert a.extras.get("obstacles") == b.extras.get("obstacles")
                 ra, rb = a.extras.get("reports", {}), b.extras.get("reports", {})
                 assert ra == rb and all(same_bytes(ra[k].points, rb[k].points) for k in ra)
+
+
+def test_an_older_build_without_a_needed_kernel_counts_as_unbuilt() -> None:
+    """A ``.so`` left by an earlier install (before a kernel was added) runs the numpy references, with the reason."""
+    switch = _compiled.KernelSwitch("bsc_qp._core_kernels", needs=("barrier_rows", "no_such_kernel"))
+    assert switch.ext is None and switch.compiled() is None
+    assert "no_such_kernel" in switch.why and "barrier_rows" not in switch.why
+    with pytest.raises(ImportError, match="no_such_kernel"):
+        switch.use("compiled")
+    assert _compiled.KernelSwitch("bsc_qp._core_kernels", needs=("barrier_rows",)).ext is K
