@@ -23,14 +23,22 @@ and the dynamic study's ablation:
 qp+deflection+estimator,qp:adaptive,qp:adaptive+estimator,qp:adaptive+deflection,adaptive,linear,linear+estimator,\
 linear-stop,linear-stop+estimator
     python benchmarks/ablation_aids.py out/dyn_ablation/runs.csv --out benchmarks/results/ablation_aids \
-        --stem dynamic --about "the dynamic study (construction and lab with walking people, 14 operators), seed 16"
+        --stem dynamic --about "the dynamic study (construction and lab with walking people, 14 simulated operators, \
+0.5-1.5 s input and visual delay, 0.1 rad/s gyro drift), study seed 16 (never used while building the aids); manual \
+as run by the study"
+
+The report's first line gives the commands that made its rows and tables (the runs' command as recorded beside
+them, in ``operators.json`` or the sweep's report JSON).
 """
 
 from __future__ import annotations
 
 import argparse
 import itertools
+import json
+import shlex
 import statistics
+import sys
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -56,6 +64,18 @@ def _key(r: dict[str, Any]) -> tuple:
 
 def _fmt_p(p: float) -> str:
     return "n/a" if p != p else (f"{p:.3f}" if p >= 0.001 else f"{p:.1e}")
+
+
+def runs_command(folder: Path) -> str | None:
+    """The command that made the runs in ``folder``: a study's (``operators.json``) or a sweep's (its report JSON
+    records it); None when no file there records one."""
+    for path in sorted(folder.glob("*.json")):
+        data = json.loads(path.read_text())
+        if isinstance(data, dict):
+            found = [data.get("command")] + [v.get("command") for v in data.values() if isinstance(v, dict)]
+            if any(found):
+                return next(c for c in found if c)
+    return None
 
 
 def load(path: Path) -> dict[str, list[dict[str, Any]]]:
@@ -168,8 +188,11 @@ def main() -> None:
     aid_rows.append(("`adaptive` vs `qp+estimator`", [("qp+estimator", _spec(True, True, True))]))
     base_rows = [(f"estimator on `{b}`", [(b, f"{b}+estimator")]) for b in BASELINES if b in by]
     n = sum(len(v) for v in by.values())
+    command = "python benchmarks/ablation_aids.py " + shlex.join(sys.argv[1:])
+    made = runs_command(args.runs.parent)
+    made = f"`{made} && {command}`" if made else f"`{command}` (the runs' own command is not recorded beside them)"
     out = ["# Ablation of the adaptive recipe's aids", "",
-           f"{n} episodes: {args.about}. Regenerate: see `benchmarks/ablation_aids.py`.", "",
+           f"{n} episodes: {args.about}. Made by {made}.", "",
            "## Per recipe", "", *recipe_table(by, order), "",
            "## Each aid on against off (paired; time: on - off, negative = faster with the aid)", "",
            *effect_table(by, aid_rows), "",

@@ -29,6 +29,8 @@ import argparse
 import json
 import math
 import platform
+import shlex
+import sys
 import time
 from pathlib import Path
 
@@ -112,8 +114,8 @@ def one_episode(controller: str, seed: int, on: bool, drift: float, model: str) 
     return out
 
 
-def episodes(n: int, drift: float = 0.1, model: str = "gyro-bias") -> None:
-    """Closed-loop comparison, compensation on vs off (see the module docstring)."""
+def episodes(n: int, drift: float = 0.1, model: str = "gyro-bias", command: str = "") -> None:
+    """Closed-loop comparison, compensation on vs off (see the module docstring); ``command`` is recorded."""
     seeds = [201 + i for i in range(n)]
     runs = []
     for controller in ("qp", "qp:adaptive+deflection"):
@@ -150,7 +152,7 @@ def episodes(n: int, drift: float = 0.1, model: str = "gyro-bias") -> None:
     slim = [{k: v for k, v in r.items() if not isinstance(v, list)} for r in runs]
     stem = "drift_compensation" if model == "gyro-bias" else f"drift_compensation_{model}"
     (RESULTS / f"{stem}.json").write_text(json.dumps(
-        {"meta": {"scenario": "lab", "drift_rad_per_s": drift, "drift_model": model,
+        {"command": command, "meta": {"scenario": "lab", "drift_rad_per_s": drift, "drift_model": model,
                   "delay_range_s": [0.5, 1.5], "visual_delay_range_s": [0.5, 1.5], "seeds": seeds},
          "table": table, "runs": slim}, indent=2))
     plot(runs, drift, model, RESULTS / f"{stem}.png")
@@ -205,8 +207,9 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=RESULTS, help="output folder (committed numbers: benchmarks/results)")
     args = ap.parse_args()
     RESULTS = args.out
+    command = "python benchmarks/bench_drift_estimator.py " + shlex.join(sys.argv[1:])
     if args.episodes > 0:
-        episodes(args.episodes, model=args.drift_model)
+        episodes(args.episodes, model=args.drift_model, command=command)
         return
     inputs = make_inputs(args.seconds)
     matcher = ScanMatcher()
@@ -249,7 +252,8 @@ def main() -> None:
     RESULTS.mkdir(parents=True, exist_ok=True)
     meta = {"python": platform.python_version(), "machine": platform.machine(), "batches": args.batches,
             "seconds": args.seconds, "scan_points_median": float(np.median([len(p) for _, p, _ in inputs]))}
-    out = {"meta": meta, "results": rows, "match_over_predict": ratio, "bias_end_rad_per_s": bias_end[0]}
+    out = {"command": command, "meta": meta, "results": rows, "match_over_predict": ratio,
+           "bias_end_rad_per_s": bias_end[0]}
     (RESULTS / "bench_drift_estimator.json").write_text(json.dumps(out, indent=2))
 
 

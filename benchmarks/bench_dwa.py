@@ -25,6 +25,8 @@ import argparse
 import json
 import math
 import platform
+import shlex
+import sys
 import time
 from pathlib import Path
 
@@ -197,7 +199,8 @@ def main() -> None:
     path = args.out
     path.parent.mkdir(parents=True, exist_ok=True)
     meta = {"python": platform.python_version(), "numpy": np.__version__, "machine": platform.machine()}
-    path.write_text(json.dumps({"meta": meta, "results": results}, indent=2))
+    command = "python benchmarks/bench_dwa.py " + shlex.join(sys.argv[1:])
+    path.write_text(json.dumps({"command": command, "meta": meta, "results": results}, indent=2))
     print(f"wrote {path}")
 
 

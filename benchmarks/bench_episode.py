@@ -38,7 +38,9 @@ import argparse
 import json
 import os
 import platform
+import shlex
 import statistics
+import sys
 import time
 import timeit
 from pathlib import Path
@@ -122,6 +124,7 @@ def main(argv: list[str] | None = None) -> dict:
     per_stage_median = {k: round(statistics.median(bt["per_stage_us_per_tick"][k] for bt in batches), 1)
                         for k in STAGES}
     result = {
+        "command": "python benchmarks/bench_episode.py " + shlex.join(sys.argv[1:] if argv is None else argv),
         "scenario": args.scenario,
         "controller": args.controller,
         "disturbance": {"delay_s": args.delay, "drift_rad_per_s": args.drift},

@@ -16,6 +16,8 @@ import collections
 import json
 import math
 import platform
+import shlex
+import sys
 import time
 from pathlib import Path
 
@@ -69,7 +71,8 @@ def main() -> None:
                 stats["osqp_retries"] += "retry" in rb.status
             osqp.reset(ref.last_command)
         print(f"{robot.max_linear} m/s robot done, {time.perf_counter() - t0:.0f} s", flush=True)
-    out = {"meta": {"python": platform.python_version(), "ticks": args.ticks},
+    out = {"command": "python benchmarks/bench_osqp.py " + shlex.join(sys.argv[1:]),
+           "meta": {"python": platform.python_version(), "ticks": args.ticks},
            "results": {**stats, "max_command_difference": worst}}
     print(json.dumps(out["results"], indent=1))
     args.out.parent.mkdir(parents=True, exist_ok=True)

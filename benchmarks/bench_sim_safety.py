@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -56,6 +57,7 @@ def main(argv: list[str] | None = None) -> int:
                           flush=True)
     at_fault = sum(r["robot_at_fault_collisions"] for r in rows)
     summary = {
+        "command": "python benchmarks/bench_sim_safety.py " + shlex.join(sys.argv[1:] if argv is None else argv),
         "controller": args.controller,
         "episodes": len(rows),
         "robot_at_fault_collisions": at_fault,

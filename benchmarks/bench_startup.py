@@ -229,6 +229,7 @@ def main() -> int:
         return probe(sys.argv[2:])
     import argparse
     import json
+    import shlex
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--batches", type=int, default=9, help="interleaved batches (each case once per batch)")
@@ -238,7 +239,8 @@ def main() -> int:
     args = ap.parse_args()
     if args.batches < 1:
         ap.error(f"--batches must be >= 1, got {args.batches}")
-    result = measure(args.batches, args.compare)
+    command = "python benchmarks/bench_startup.py " + shlex.join(sys.argv[1:])
+    result = {"command": command, **measure(args.batches, args.compare)}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")
     for side, cs in result["cases"].items():

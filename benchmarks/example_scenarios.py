@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import statistics
 import sys
 from pathlib import Path
@@ -60,7 +61,9 @@ def main() -> int:
         print(f"{key:20s} {r['successes']:>4}/{r['episodes']:<3} {r['median_time_s']:12.1f} {r['collisions']:10d} "
               f"{r['robot_at_fault_collisions']:8d} {r['min_clearance_m']:13.3f}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"seeds": args.seeds, "disturbance": "none", "cells": result}, indent=1) + "\n")
+    command = "python benchmarks/example_scenarios.py " + shlex.join(sys.argv[1:])
+    args.out.write_text(json.dumps({"command": command, "seeds": args.seeds, "disturbance": "none", "cells": result},
+                                   indent=1) + "\n")
     print(f"written to {args.out}")
     return 0
 

@@ -17,6 +17,7 @@ import sys
 import threading
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -63,17 +64,103 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-def test_committed_results_page_is_current() -> None:
-    """docs/results/index.md (read on the repository's web page) is what the hook builds from the committed files."""
+@pytest.fixture(scope="module")
+def hooks() -> Any:
+    """tools/mkdocs_hooks.py, the docs site's hooks (they import mkdocs)."""
     _need("mkdocs", "BSC_QP_REQUIRE_DOCS", "pip install -e '.[docs]'")
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("mkdocs_hooks", ROOT / "tools" / "mkdocs_hooks.py")
     assert spec is not None and spec.loader is not None
-    hooks = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(hooks)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_committed_results_page_is_current(hooks: Any) -> None:
+    """docs/results/index.md (read on the repository's web page) is what the hook builds from the committed files."""
     assert (DOCS / "results" / "index.md").read_text() == hooks.results_index(site=False), (
         "docs/results/index.md is stale: run `python tools/mkdocs_hooks.py`")
+
+
+def test_every_committed_benchmark_result_records_its_command(hooks: Any) -> None:
+    """Each file under benchmarks/results (a JSON's ``command``, a report's "Made by `...`" / "Command: `...`")
+    names the command that made it, so the results page never says "not recorded"."""
+    missing = [rel for rel, _, command in hooks._bench_entries() if not command]
+    assert not missing, f"no command recorded in benchmarks/results/{missing}"
+
+
+#: A table cell that is a measured number: digits first (``103.2``, ``5/8``, ``**0**``, ``~40 %``, ``1.4 (1.4-17.9)``).
+_NUMBER_CELL = re.compile(r"^[*~<>]*[-+]?\d")
+#: A p-value typed into prose (``p = 2e-20``, ``p < 0.001``).
+_P_VALUE = re.compile(r"\bp [=<] ?\d")
+
+
+def _outside_code(text: str) -> list[tuple[int, str]]:
+    """(line number, line) of a page outside fenced code blocks, inline code removed."""
+    out, fenced = [], False
+    for i, line in enumerate(text.splitlines(), 1):
+        if line.lstrip().startswith("```"):
+            fenced = not fenced
+        elif not fenced:
+            out.append((i, re.sub(r"`[^`]*`", "`...`", line)))
+    return out
+
+
+def hand_typed_results(text: str) -> list[str]:
+    """Where a hand-written page holds measured numbers of its own: a table row whose cell is a number (a header
+    row excepted), or a p-value in prose. Tables generated from result files go in as ``<!-- results: NAME -->``."""
+    found, header = [], True
+    for i, line in _outside_code(text):
+        if not line.lstrip().startswith("|"):
+            header = True
+            continue
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if header or all(set(c) <= set("-: ") for c in cells):
+            header = False
+            continue
+        found += [f"line {i}: table cell {c!r}" for c in cells if _NUMBER_CELL.match(c)]
+    found += [f"line {i}: p-value in prose" for i, line in _outside_code(text) if _P_VALUE.search(line)]
+    return found
+
+
+@pytest.mark.parametrize("page", [p.name for p in PAGES])
+def test_hand_written_pages_type_no_results(page: str) -> None:
+    """Measured numbers appear once, generated from the committed result files (issue 18): a page that needs a
+    result table puts a ``<!-- results: NAME -->`` marker (tools/mkdocs_hooks.py TABLES) or links the report."""
+    found = hand_typed_results((DOCS / page).read_text())
+    assert not found, f"docs/{page} types results by hand: {found}"
+    typed = "\n\n| a | b |\n|---|---|\n| x | 103.2 |\n\n"  # the check finds a table typed into the same page
+    assert hand_typed_results((DOCS / page).read_text().replace("\n\n", typed, 1))
+
+
+def test_result_markers_expand_to_tables_that_name_their_command(hooks: Any) -> None:
+    """Every marker of the hand-written pages names a table; each expands to a table and a "Made by `command`"
+    line, and every table the hook offers is used by a page."""
+    used: set[str] = set()
+    for page in PAGES:
+        text = page.read_text()
+        names = hooks.MARKER.findall(text)
+        used.update(names)
+        expanded = rest = hooks.expand_results(text)
+        assert not hooks.MARKER.search(expanded)
+        for name in names:
+            block = "\n".join(hooks.TABLES[name]())
+            assert block in expanded and re.search(r"^\|---", block, re.M), (page.name, name)
+            assert re.search(r"Made by `(python|bsc-qp) [^`]+`", block), (page.name, name)
+            rest = rest.replace(block, "")
+        assert not hand_typed_results(rest), page.name  # the numbers of the page are its generated tables'
+    assert used == set(hooks.TABLES), f"tables no page uses: {set(hooks.TABLES) - used}"
+
+
+def test_a_result_file_without_a_command_makes_no_table(hooks: Any, tmp_path: Path,
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    (tmp_path / "bench_osqp.json").write_text('{"results": {"ticks": 1, "max_command_difference": 0.0}}')
+    monkeypatch.setattr(hooks, "BENCH", tmp_path)
+    with pytest.raises(hooks.MissingCommand, match="bench_osqp.json records no command"):
+        hooks.expand_results("<!-- results: osqp -->")
+    with pytest.raises(KeyError):
+        hooks.expand_results("<!-- results: no-such-table -->")
 
 
 def test_site_builds_with_api_and_results(site: Path) -> None:
@@ -88,6 +175,10 @@ def test_site_builds_with_api_and_results(site: Path) -> None:
     for folder in sorted(p for p in (DOCS / "results").iterdir() if (p / "runs.csv").is_file()):
         assert f"--out docs/results/{folder.name}</code>" in results, folder.name  # each table names its command
     assert (site / "results" / "benchmarks" / "control" / "index.html").is_file()
+    concepts = (site / "concepts" / "index.html").read_text()  # the generated tables are in the built page
+    assert re.search(r"<table>.*?<code>qp</code> / <code>scan180</code>.*?</table>\s*<p>Made by <code>python "
+                     r"benchmarks/bench_tick.py", concepts, re.S)
+    assert "<!-- results:" not in concepts
     assert (site / "results" / "benchmarks" / "control_box.png").is_file()
 
 

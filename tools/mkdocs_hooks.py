@@ -9,6 +9,10 @@
   and benchmark results
   (``benchmarks/results/``: each file's recorded ``command``); the sweeps' and benchmarks' Markdown reports and
   figures are added under ``results/benchmarks/``. Every table names the command that made it.
+* **Result tables in the hand-written pages**: a line ``<!-- results: NAME -->`` in a page expands, at build time,
+  to :data:`TABLES` ``[NAME]``: a table read from one committed file under ``benchmarks/results`` and a "Made by
+  `command`" line with the command that file records (a file without one raises :class:`MissingCommand`). The
+  pages type no measured number of their own (``tests/test_docs.py`` checks it).
 
 Nothing here runs an episode; the numbers come from committed files only.
 """
@@ -124,6 +128,16 @@ def _study_table(folder: Path) -> list[str]:
     return out
 
 
+def _recorded(data: Any) -> dict[str, Any]:
+    """What a benchmark JSON records about its making: ``command``, ``labels``, ``note`` (top level or ``meta``)."""
+    out: dict[str, Any] = {}
+    if isinstance(data, dict):
+        for where in (data.get("meta"), data):
+            if isinstance(where, dict):
+                out.update({k: where[k] for k in ("command", "labels", "note") if where.get(k)})
+    return out
+
+
 def _bench_entries() -> list[tuple[str, str, str | None]]:
     """(path under benchmarks/results, title, recorded command or None) of every committed result."""
     entries = []
@@ -139,25 +153,8 @@ def _bench_entries() -> list[tuple[str, str, str | None]]:
                     break
             entries.append((rel, title, command))
         elif path.suffix == ".json" and path.name != "sweep.json":
-            data = json.loads(path.read_text())
-            command = data.get("command") if isinstance(data, dict) else None
-            if command is None and isinstance(data, dict) and isinstance(data.get("meta"), dict):
-                command = data["meta"].get("command")
-            entries.append((rel, rel, command))
+            entries.append((rel, rel, _recorded(json.loads(path.read_text())).get("command")))
     return entries
-
-
-def _documented_command(rel: str) -> tuple[str, str] | None:
-    """(page, command) of a command in the hand-written docs pages that names ``benchmarks/results/<rel>``, or
-    runs ``benchmarks/<stem>.py --out benchmarks/results...`` for a result named after its script; None when no
-    page gives one."""
-    stem = Path(rel).stem
-    for page in sorted((ROOT / "docs").glob("*.md")):
-        for span in re.findall(r"`((?:python |bsc-qp )[^`]+)`", page.read_text()):
-            if f"benchmarks/results/{rel}" in span or (span.startswith(f"python benchmarks/{stem}.py")
-                                                       and "--out benchmarks/results" in span):
-                return f"docs/{page.name}", span
-    return None
 
 
 def results_index(site: bool = True) -> str:
@@ -194,18 +191,155 @@ def results_index(site: bool = True) -> str:
                   "(arbitration.md): tables built by `benchmarks/arbitration_evidence.py` from the study folders "
                   "above and the sweeps below (its first line names the command).", ""]
     lines += ["## Sweeps and benchmarks (`benchmarks/results/`)", "",
-              "The command is the one the file records; where it records none, the one the docs pages give for it "
-              "(the page is named).", "",
+              "The command is the one the file records (each benchmark script writes its own command line into its "
+              "output); labels the file spells otherwise than today's recipes, and notes, are the file's own.", "",
               "| result | made by |", "|---|---|"]
     for rel, title, command in _bench_entries():
         link = f"[{title}]({bench_link}{rel})" if rel.endswith(".md") else f"`benchmarks/results/{rel}`"
-        if command:
-            made = f"`{command}`"
-        else:
-            found = _documented_command(rel)
-            made = f"`{found[1]}` (from {found[0]})" if found else "command not recorded in the file"
+        made = f"`{command}`" if command else "command not recorded in the file"
+        if rel.endswith(".json"):
+            rec = _recorded(json.loads((BENCH / rel).read_text()))
+            made += "".join(f"; `{old}` here is today's `{new}`" for old, new in rec.get("labels", {}).items())
+            made += f"; {rec['note']}" if rec.get("note") else ""
         lines.append(f"| {link} | {made} |")
     return "\n".join(lines) + "\n"
+
+
+# -- result tables in the hand-written pages: `<!-- results: NAME -->` expands to TABLES[NAME]() ----------------
+
+#: A marker a hand-written page puts where a generated table goes (its own line).
+MARKER = re.compile(r"^<!-- results: ([a-z0-9-]+) -->$", re.M)
+
+
+class MissingCommand(ValueError):
+    """A result file that a page's table comes from records no command: the table would not say what made it."""
+
+
+def _load(rel: str) -> tuple[dict[str, Any], str]:
+    """A benchmark JSON under benchmarks/results and the command it records (MissingCommand without one)."""
+    data = json.loads((BENCH / rel).read_text())
+    command = _recorded(data).get("command")
+    if not command:
+        raise MissingCommand(f"benchmarks/results/{rel} records no command")
+    return data, command
+
+
+def _made_by(rel: str, command: str, extra: str = "") -> list[str]:
+    rec = _recorded(json.loads((BENCH / rel).read_text()))
+    labels = "".join(f" `{old}` here is today's `{new}`." for old, new in rec.get("labels", {}).items())
+    return ["", f"Made by `{command}` (`benchmarks/results/{rel}`; generated from that file when the site is built)."
+            + labels + (f" {extra}" if extra else "")]
+
+
+def _range(pair: Any, spec: str = ".0f") -> str:
+    return f"{_f(pair[0], spec)}-{_f(pair[1], spec)}"
+
+
+def _tick_cost() -> list[str]:
+    rel = "bench_tick.json"
+    data, command = _load(rel)
+    out = ["| controller / input | median [us] | batch medians [us] | p99 [us] | median / linear |",
+           "|---|---|---|---|---|"]
+    for name, r in data["results"].items():
+        out.append(f"| `{name.replace('/', '` / `')}` | {_f(r['median_us'])} | {_range(r['spread_us'])} | "
+                   f"{_f(r['p99_us'], '.0f')} | {_f(r['ratio_to_linear'], '.2f')} |")
+    meta = data.get("meta", {})
+    return out + _made_by(rel, command, f"{meta.get('batches', '?')} interleaved batches of "
+                          f"{meta.get('ticks_per_batch', '?')} ticks; quoted is the quietest batch (lowest median), "
+                          "with the range of the batch medians.")
+
+
+def _osqp() -> list[str]:
+    rel = "bench_osqp.json"
+    data, command = _load(rel)
+    r = data["results"]
+    out = ["| ticks | OSQP fallbacks | DAQP fallbacks | ticks solved again with a fixed rho | largest command "
+           "difference to DAQP |", "|---|---|---|---|---|",
+           f"| {r.get('ticks', 0)} | {r.get('osqp_fallbacks', 0)} | {r.get('daqp_fallbacks', 0)} | "
+           f"{r.get('osqp_retries', 0)} | {_f(r['max_command_difference'], '.2g')} |"]
+    return out + _made_by(rel, command)
+
+
+def _drift_estimator_cost() -> list[str]:
+    rel = "bench_drift_estimator.json"
+    data, command = _load(rel)
+    what = {"update_match": "an update with a scan match", "update_predict": "an update between matches",
+            "prepare": "the matcher's reference scan", "match": "one ICP match"}
+    out = ["| step | calls | median [us] | quietest batch median [us] | spread of batch medians [us] | p99 [us] |",
+           "|---|---|---|---|---|---|"]
+    for k, r in data["results"].items():
+        out.append(f"| {what.get(k, k)} | {r['n']} | {_f(r['median_us'])} | {_f(r['quietest_batch_median_us'])} | "
+                   f"{_f(r['batch_median_spread_us'])} | {_f(r['p99_us'], '.0f')} |")
+    return out + _made_by(rel, command)
+
+
+def _drift_compensation(rel: str) -> Any:
+    def table() -> list[str]:
+        data, command = _load(rel)
+        out = ["| condition | finished | median time [s] | runs with a stall | median stall [s] | robot-at-fault | "
+               "median worst pose error [m] |", "|---|---|---|---|---|---|---|"]
+        for name, r in data["table"].items():
+            ctrl, _, comp = name.partition(" comp=")
+            out.append(f"| `{ctrl}`, estimator {comp} | {r['success']}/{r['runs']} | {_f(r['median_time_s'])} | "
+                       f"{r['runs_with_stall']} | {_f(r['median_stalled_s'])} | {r['robot_at_fault_collisions']} | "
+                       f"{_f(r['median_max_pose_error_m'], '.2f')} |")
+        m = data.get("meta", {})
+        seeds = m.get("seeds", [])
+        return out + _made_by(rel, command, f"Lab, {m.get('drift_model')} drift {m.get('drift_rad_per_s')} rad/s, "
+                              f"seeds {min(seeds)}-{max(seeds)}." if seeds else "")
+    return table
+
+
+def _cluster() -> list[str]:
+    out = ["| sweep | mode | batch wall, median [s] | quietest [s] | spread [s] | overhead, median | runs per chunk |",
+           "|---|---|---|---|---|---|---|"]
+    made = []
+    for rel in ("cluster.json", "cluster_chunked.json"):
+        data, command = _load(rel)
+        for mode, label in (("local_jobs_2", "local `--jobs 2`"), ("dask_2_workers", "Dask, 2 workers")):
+            r = data[mode]
+            out.append(f"| {data['sweep']} | {label} | {_f(r['median_wall_s'])} | {_f(r['quietest_wall_s'])} | "
+                       f"{_f(r['spread_s'])} | {_f(100 * r['median_overhead'])} % | "
+                       f"{_f(r['runs_per_chunk'], '.2f') if 'runs_per_chunk' in r else '-'} |")
+        made.append(f"`{command}` (`benchmarks/results/{rel}`, rows identical: {data.get('rows_identical')})")
+    return out + ["", "Made by " + " and ".join(made) + "; generated from those files when the site is built."]
+
+
+def _drive() -> list[str]:
+    rel = "bench_drive.json"
+    data, command = _load(rel)
+    out = ["| set-up | tick late median / p95 / max [ms] | tick jitter p95 [ms] | page frames/s | frames dropped | "
+           "input lag beyond injected, median / p95 [ms] |", "|---|---|---|---|---|---|"]
+    for name, r in data["results"].items():
+        q, sp = r["quietest"], r["spread"]
+        out.append(f"| {name} | {_f(q['late_median_ms'])} / {_f(q['late_p95_ms'])} / {_f(q['late_max_ms'], '.0f')} "
+                   f"(p95 over batches {_range(sp['late_p95_ms'], '.1f')}) | {_f(q['jitter_p95_ms'])} "
+                   f"({_range(sp['jitter_p95_ms'], '.1f')}) | {_f(q['page_fps'])} | {q['frames_dropped']} | "
+                   f"{_f(q['input_lag_median_ms'], '.0f')} / {_f(q['input_lag_p95_ms'], '.0f')} |")
+    return out + _made_by(rel, command, "Quietest batch, then the spread over batches.")
+
+
+#: Marker name -> the generated table (lines) with its "Made by" line.
+TABLES: dict[str, Any] = {
+    "tick-cost": _tick_cost,
+    "osqp": _osqp,
+    "drift-estimator-cost": _drift_estimator_cost,
+    "drift-compensation": _drift_compensation("drift_compensation.json"),
+    "drift-compensation-frame-rotation": _drift_compensation("drift_compensation_frame-rotation.json"),
+    "cluster": _cluster,
+    "drive": _drive,
+}
+
+
+def expand_results(markdown: str) -> str:
+    """A page's Markdown with every ``<!-- results: NAME -->`` replaced by its generated table (KeyError: an
+    unknown NAME; MissingCommand: its file records no command)."""
+    return MARKER.sub(lambda m: "\n".join(TABLES[m.group(1)]()), markdown)
+
+
+def on_page_markdown(markdown: str, page: Any, config: Any, files: Any) -> str:
+    """Expand the result markers of a hand-written page."""
+    return expand_results(markdown)
 
 
 def on_files(files: Files, config: Any) -> Files:
