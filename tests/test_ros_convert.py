@@ -154,6 +154,16 @@ def test_every_bad_parameter_is_reported_once():
     assert len(lines) == 11
 
 
+def test_parameter_messages_are_the_one_checkers():
+    """ros/params words each problem as bsc_qp._checks does everywhere (``~name=value: requirement``)."""
+    with pytest.raises(ParameterError) as err:
+        load_settings({"rate_hz": 5000, "priority": "lexi", "alpha": {"value": 2}, "odom_timeout_s": "soon",
+                       "barrier": {"max_points": 0}})
+    assert err.value.problems == ["~rate_hz=5000: must be <= 1000 [Hz]", "~odom_timeout_s='soon': must be a finite "
+                                  "number, not a str", "~alpha/value=2: must be <= 1", "~barrier/max_points=0: must be "
+                                  "> 0", "~priority='lexi': choose from ['strict', 'weighted']"]
+
+
 def test_core_rejections_become_parameter_errors():
     with pytest.raises(ParameterError, match="backend"):
         load_settings({"backend": "no-such-solver"})

@@ -236,15 +236,26 @@ def _range(pair: Any, spec: str = ".0f") -> str:
 
 
 def _tick_cost() -> list[str]:
+    """``bench_tick.json``: per (code version /) controller / input, the quietest batch's median and p99, the batch
+    medians' range, the ratio to the linear blend where the file has it; then the file's ``ratios`` if any."""
     rel = "bench_tick.json"
     data, command = _load(rel)
-    out = ["| controller / input | median [us] | batch medians [us] | p99 [us] | median / linear |",
-           "|---|---|---|---|---|"]
-    for name, r in data["results"].items():
-        out.append(f"| `{name.replace('/', '` / `')}` | {_f(r['median_us'])} | {_range(r['spread_us'])} | "
-                   f"{_f(r['p99_us'], '.0f')} | {_f(r['ratio_to_linear'], '.2f')} |")
+    rows = data["results"]
+    with_ratio = any("ratio_to_linear" in r for r in rows.values())
+    head = "code / controller / input" if any(name.count("/") == 2 for name in rows) else "controller / input"
+    out = [f"| {head} | median [us] | batch medians [us] | p99 [us] |" + (" median / linear |"
+                                                                                   if with_ratio else ""),
+           "|---|---|---|---|" + ("---|" if with_ratio else "")]
+    for name, r in rows.items():
+        cells = [f"`{name.replace('/', '` / `')}`", _f(r["median_us"]), _range(r["spread_us"]),
+                 _f(r["p99_us"], ".0f")] + ([_f(r.get("ratio_to_linear"), ".2f")] if with_ratio else [])
+        out.append("| " + " | ".join(cells) + " |")
+    if data.get("ratios"):
+        out += ["", "| ratio | of the quietest batches | median over rounds (range) |", "|---|---|---|"]
+        out += [f"| {name} | {_f(r['of_quietest'], '.2f')} | {_f(r['median_of_rounds'], '.2f')} "
+                f"({_range(r['rounds_range'], '.2f')}) |" for name, r in data["ratios"].items()]
     meta = data.get("meta", {})
-    return out + _made_by(rel, command, f"{meta.get('batches', '?')} interleaved batches of "
+    return out + _made_by(rel, command, f"{meta.get('batches', meta.get('rounds', '?'))} interleaved batches of "
                           f"{meta.get('ticks_per_batch', '?')} ticks; quoted is the quietest batch (lowest median), "
                           "with the range of the batch medians.")
 
