@@ -6,8 +6,11 @@ compiler is there) holds compiled forms of a few per-tick steps of the core - th
 :meth:`~bsc_qp.constraints.ObstacleBarrier.bind` binds, :meth:`~bsc_qp.constraints.ObstacleBarrier.select`) and
 the differential drive's actuator rows - doing the same IEEE operations in the same order as the numpy code next
 to its caller, which stays as the reference (``tests/test_core_kernels.py`` compares them). ``sin``, ``cos``,
-``arctan2`` and matrix products stay in numpy (numpy's SIMD versions and BLAS may round otherwise). Without the
-extension the references run; results are the same either way.
+``arctan2`` and matrix products stay in numpy (numpy's SIMD versions and BLAS may round otherwise). One kernel
+decides instead of computing the same numbers: the post-check's row decisions (which rows of the answer are active,
+whether one is broken) from gaps computed in C, with a rounding bound that says when a gap is too near a threshold
+to decide - then numpy's gaps decide (``row_checks`` in the C file). Without the extension the references run;
+results are the same either way.
 
 ``BSC_QP_KERNELS`` in the environment (read at import; ``auto`` by default, ``numpy`` for the references,
 ``compiled`` to require the extension) selects for the core as for the simulator (:mod:`bsc_qp.sim.kernels`,
@@ -72,9 +75,10 @@ class KernelSwitch:
         return None if self.mode == "numpy" else self.ext
 
 
-#: The core's switch (the input check's distances, the obstacle barrier's rows and sector choice, the actuator rows).
-CORE = KernelSwitch("bsc_qp._core_kernels",
-                    needs=("barrier_select", "points_dist", "barrier_gather", "barrier_rows", "actuator_columns"))
+#: The core's switch (the input check's distances, the obstacle barrier's rows and sector choice, the actuator rows,
+#: the post-check's row decisions).
+CORE = KernelSwitch("bsc_qp._core_kernels", needs=("barrier_select", "points_dist", "barrier_gather", "barrier_rows",
+                                                   "actuator_columns", "row_checks"))
 _ext, _why = CORE.ext, CORE.why
 
 

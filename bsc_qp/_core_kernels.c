@@ -321,12 +321,77 @@ done:
     return res;
 }
 
+/* ------------------------------------------------------------------------------------------- post-check */
+
+static const char row_checks_doc[] =
+    "row_checks(G, h, x, skip, active_tol, break_tol) -> (broken, active) or None\n\n"
+    "The post-check's decisions on the gaps g = h - G x of the answer x (4,) to the rows G (r, 4) <= h (r,):\n"
+    "broken is whether some g < break_tol, active the indices i != skip with g <= active_tol, ascending.\n"
+    "numpy computes g with BLAS (any order, fused or not); this kernel computes it left to right. Two such\n"
+    "evaluations of h_i - sum_j G_ij x_j differ by at most 2 gamma_5 S_i, S_i = |h_i| + sum_j |G_ij x_j|\n"
+    "(gamma_5 = 5u / (1 - 5u), u = 2^-53: the rounding bound of any evaluation order, Higham, Accuracy and\n"
+    "Stability of Numerical Algorithms, 2nd ed., sec. 3.1), about 10 u S_i. A gap within 64 u S_i of a threshold\n"
+    "could fall on the other side in numpy: the kernel returns None then, and the caller computes numpy's gaps.\n"
+    "Otherwise both decisions are numpy's. NaN anywhere: None.";
+
+static PyObject *row_checks(PyObject *self, PyObject *args) {
+    PyObject *o[3];
+    Py_ssize_t skip;
+    double active_tol, break_tol;
+    if (!PyArg_ParseTuple(args, "OOOndd", &o[0], &o[1], &o[2], &skip, &active_tol, &break_tol)) return NULL;
+    Py_buffer bf[3];
+    memset(bf, 0, sizeof(bf));
+    PyObject *res = NULL, *active = NULL;
+    if (!get8(o[1], &bf[1], -1, 0, 0, "h")) goto done;
+    const Py_ssize_t r = bf[1].len / 8;
+    if (!get8(o[0], &bf[0], 4 * r, 0, 0, "G") || !get8(o[2], &bf[2], 4, 0, 0, "x")) goto done;
+    const double *G = bf[0].buf, *h = bf[1].buf, *x = bf[2].buf;
+    const double margin = 64.0 * 0x1p-53; /* 64 u: over 6 x 2 gamma_5 */
+    int broken = 0;
+    Py_ssize_t n_active = 0;
+    int64_t idx_small[64];
+    int64_t *idx = r <= 64 ? idx_small : PyMem_Malloc(sizeof(int64_t) * (size_t)r);
+    if (idx == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    for (Py_ssize_t i = 0; i < r; i++) {
+        const double *g = G + 4 * i;
+        const double p0 = g[0] * x[0], p1 = g[1] * x[1], p2 = g[2] * x[2], p3 = g[3] * x[3];
+        const double gap = h[i] - (((p0 + p1) + p2) + p3);
+        const double tau = margin * (fabs(h[i]) + fabs(p0) + fabs(p1) + fabs(p2) + fabs(p3));
+        if (!(fabs(gap - break_tol) > tau && fabs(gap - active_tol) > tau)) { /* near a threshold, or NaN */
+            if (idx != idx_small) PyMem_Free(idx);
+            Py_INCREF(Py_None);
+            res = Py_None;
+            goto done;
+        }
+        if (gap < break_tol) broken = 1;
+        if (gap <= active_tol && i != skip) idx[n_active++] = i;
+    }
+    active = PyTuple_New(n_active);
+    for (Py_ssize_t k = 0; active != NULL && k < n_active; k++) {
+        PyObject *v = PyLong_FromLongLong((long long)idx[k]);
+        if (v == NULL) {
+            Py_CLEAR(active);
+            break;
+        }
+        PyTuple_SET_ITEM(active, k, v);
+    }
+    if (idx != idx_small) PyMem_Free(idx);
+    if (active != NULL) res = Py_BuildValue("ON", broken ? Py_True : Py_False, active);
+done:
+    release(bf, 3);
+    return res;
+}
+
 static PyMethodDef methods[] = {
     {"barrier_select", barrier_select, METH_VARARGS, barrier_select_doc},
     {"points_dist", points_dist, METH_VARARGS, points_dist_doc},
     {"barrier_gather", barrier_gather, METH_VARARGS, barrier_gather_doc},
     {"barrier_rows", barrier_rows, METH_VARARGS, barrier_rows_doc},
     {"actuator_columns", actuator_columns, METH_VARARGS, actuator_columns_doc},
+    {"row_checks", row_checks, METH_VARARGS, row_checks_doc},
     {NULL, NULL, 0, NULL},
 };
 

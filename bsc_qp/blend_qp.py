@@ -242,15 +242,31 @@ class BlendedQPController(SharedController):
         except Exception as exc:  # a backend bug must not stop the robot loop
             return None, f"backend raised {exc!r}", 0.0
 
-    def _to_actuators(self, ctx: TickContext, x: np.ndarray, xl: list[float]) -> tuple[np.ndarray, float]:
-        """u = K(theta) xi and the largest equality residual of the answer (``xl``: x as a list)."""
-        if self._diff_drive:  # in scalars: cheaper than numpy for two actuators
+    def _to_actuators(self, ctx: TickContext, x: np.ndarray, xl: list[float]) -> tuple[np.ndarray | None,
+                                                                                         tuple[float, float], float]:
+        """u = K(theta) xi and the largest equality residual of the answer (``xl``: x as a list): (u, (v, w),
+        residual) with u None and (v, w) [m/s, rad/s] in scalars for a differential drive (cheaper than numpy for
+        two actuators), else (u, (nan, nan), residual)."""
+        if self._diff_drive:
             x0, x1, x2, _ = xl
             c, s = ctx.cos, ctx.sin
-            return np.array([c * x0 + s * x1, x2]), abs(-s * x0 + c * x1)
+            return None, (c * x0 + s * x1, x2), abs(-s * x0 + c * x1)
         qp = self._qp
         res = float(np.abs(qp.A @ x - qp.b).max()) if qp.n_eq else 0.0
-        return ctx.K @ x[:3], res
+        return ctx.K @ x[:3], (math.nan, math.nan), res
+
+    def _row_checks(self, x: np.ndarray) -> tuple[bool, Sequence[int]]:
+        """The post-check's row decisions on the answer x: (some row broken by more than the tolerance, the
+        indices of the active rows but the slack's sign row). The compiled kernel decides where no gap lies near
+        a threshold (its docstring has the bound); otherwise numpy's gaps h - G x decide."""
+        qp = self._qp
+        if self._kernels is not None and x.dtype == np.float64 and x.shape == (4,) and x.flags.c_contiguous:
+            decided = self._kernels.row_checks(qp.G, qp.h, x, qp.slack_row, _ACTIVE_TOL, -_ROW_TOL)
+            if decided is not None:
+                return decided
+        gap = (qp.h - qp.G @ x).tolist()  # short: a Python loop beats more numpy calls
+        sr = qp.slack_row
+        return min(gap, default=0.0) < -_ROW_TOL, [i for i, g in enumerate(gap) if g <= _ACTIVE_TOL and i != sr]
 
     def _compute(
         self, inputs: TickInputs, operator: Twist, autonomy: Twist, alpha: float, reference: Twist
@@ -270,21 +286,29 @@ class BlendedQPController(SharedController):
         if x is None or not all(map(math.isfinite, xl)):
             return self._brake_result(ctx, "solver_failed", f"QP backend {self.backend_name!r}: {status}",
                                       t_solve, stages)
-        u, eq_residual = self._to_actuators(ctx, x, xl)
-        gap = (qp.h - qp.G @ x).tolist()  # short: a Python loop beats more numpy calls
+        u, (v, w), eq_residual = self._to_actuators(ctx, x, xl)
+        broken, rows_active = self._row_checks(x)
         u_prev, dt = self._u_prev, ctx.dt
-        if eq_residual > _ROW_TOL or min(gap, default=0.0) < -_ROW_TOL:
+        if eq_residual > _ROW_TOL or broken:
             why = f"QP backend {self.backend_name!r} answer breaks a row ({status})"
             return self._brake_result(ctx, "solver_inaccurate", why, t_solve, stages)
-        if not robot.is_within_limits(u, u_prev, dt, tol=1e-12):
-            if not robot.is_within_limits(u, u_prev, dt, tol=_ROW_TOL):
-                why = f"QP backend {self.backend_name!r} answer breaks the limits ({status})"
-                return self._brake_result(ctx, "solver_inaccurate", why, t_solve, stages)
-            # a solver tolerance beyond the limits: the smallest move that removes it
-            nudged = robot.nudge_into_limits(u, u_prev, dt)
-            u = nudged if nudged is not None else robot.saturate(u, u_prev, dt)
-        labels, sr = qp.ineq_labels, qp.slack_row
-        active = tuple([labels[i] for i, g in enumerate(gap) if g <= _ACTIVE_TOL and i != sr])
+        if u is None:  # a differential drive: the common case in scalars, the same test as is_within_limits
+            pv, pw = u_prev.tolist()
+            if isinstance(robot, DifferentialDrive) and robot.within_limits_vw(v, w, pv, pw, dt, 1e-12):
+                command = Twist(v, w, 0.0)  # = robot.u_to_twist(np.array([v, w]))
+            else:
+                u = np.array([v, w])
+        if u is not None:
+            if not robot.is_within_limits(u, u_prev, dt, tol=1e-12):
+                if not robot.is_within_limits(u, u_prev, dt, tol=_ROW_TOL):
+                    why = f"QP backend {self.backend_name!r} answer breaks the limits ({status})"
+                    return self._brake_result(ctx, "solver_inaccurate", why, t_solve, stages)
+                # a solver tolerance beyond the limits: the smallest move that removes it
+                nudged = robot.nudge_into_limits(u, u_prev, dt)
+                u = nudged if nudged is not None else robot.saturate(u, u_prev, dt)
+            command = robot.u_to_twist(u)
+        labels = qp.ineq_labels
+        active = tuple([labels[i] for i in rows_active])
         slack = max(xl[3], 0.0)
         reason: str | None = "obstacle barrier relaxed (slack > 0)" if slack > 1e-9 else None
         for rep in reports.values():
@@ -298,7 +322,7 @@ class BlendedQPController(SharedController):
             if rows:
                 extras["obstacles"] = rows
         return ControlResult(
-            command=robot.u_to_twist(u),
+            command=command,
             alpha=alpha,
             fallback=False,
             status=status,

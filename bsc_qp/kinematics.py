@@ -387,13 +387,16 @@ class DifferentialDrive(RobotModel):
         return np.array([v, w])
 
     def is_within_limits(self, u: np.ndarray, u_prev: np.ndarray | None, dt: float, tol: float = 1e-9) -> bool:
-        v, w = float(u[0]), float(u[1])
+        if u_prev is None:
+            return self._limits_ok(float(u[0]), float(u[1]), tol)
+        return self.within_limits_vw(float(u[0]), float(u[1]), float(u_prev[0]), float(u_prev[1]), dt, tol)
+
+    def within_limits_vw(self, v: float, w: float, pv: float, pw: float, dt: float, tol: float = 1e-9) -> bool:
+        """:meth:`is_within_limits` of the command (v [m/s], w [rad/s]) after (pv, pw) over ``dt`` [s], in scalars."""
         if not self._limits_ok(v, w, tol):
             return False
-        if u_prev is not None:
-            av, aw = self.accel_step(dt)
-            return abs(v - float(u_prev[0])) <= av + tol and abs(w - float(u_prev[1])) <= aw + tol
-        return True
+        av, aw = self.accel_step(dt)
+        return abs(v - pv) <= av + tol and abs(w - pw) <= aw + tol
 
     def saturate(self, u: np.ndarray, u_prev: np.ndarray, dt: float) -> np.ndarray:
         pv, pw = self.clamp_to_velocity_limits(u_prev)

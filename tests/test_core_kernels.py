@@ -318,3 +318,44 @@ def test_an_older_build_without_a_needed_kernel_counts_as_unbuilt() -> None:
     with pytest.raises(ImportError, match="no_such_kernel"):
         switch.use("compiled")
     assert _compiled.KernelSwitch("bsc_qp._core_kernels", needs=("barrier_rows",)).ext is K
+
+
+# ------------------------------------------------------------------------------------------- post-check
+def numpy_row_checks(G: np.ndarray, h: np.ndarray, x: np.ndarray, skip: int) -> tuple[bool, tuple[int, ...]]:
+    gap = (h - G @ x).tolist()
+    return min(gap, default=0.0) < -1e-6, tuple(i for i, g in enumerate(gap) if g <= 1e-7 and i != skip)
+
+
+@settings(max_examples=300, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), rows=st.sampled_from([0, 1, 5, 29, 80]),
+       near=st.sampled_from([None, 1e-7, -1e-6]))
+def test_row_decisions_are_numpys_or_left_to_numpy(seed: int, rows: int, near: float | None) -> None:
+    """Where the kernel decides, it decides as numpy's gaps do; gaps a few ulps from a threshold are left to numpy."""
+    rng = np.random.default_rng(seed)
+    G = rng.normal(0.0, 1.0, (rows, 4)) * (rng.random((rows, 4)) < 0.7)
+    x = rng.normal(0.0, 2.0, 4)
+    h = G @ x + rng.choice([0.0, 1e-9, 1e-7, -1e-6, 0.3, 1.0], rows) * (rng.random(rows) < 0.8)
+    if near is not None and rows:
+        i = int(rng.integers(0, rows))  # a gap within a few ulps of a threshold, as numpy computes it
+        h[i] = G[i] @ x + near
+        h[i] = np.nextafter(h[i], h[i] + float(rng.choice([-1.0, 1.0])) * np.inf) if rng.random() < 0.5 else h[i]
+    skip = int(rng.integers(-1, rows)) if rows else -1
+    decided = K.row_checks(G, h, x, skip, 1e-7, -1e-6)
+    if decided is not None:
+        assert (decided[0], tuple(decided[1])) == numpy_row_checks(G, h, x, skip)
+    elif near is None:
+        gap = h - G @ x
+        assert rows and (np.any(np.abs(gap - 1e-7) < 1e-12) or np.any(np.abs(gap + 1e-6) < 1e-12))
+
+
+def test_a_gap_on_a_threshold_is_left_to_numpy_and_bad_shapes_are_value_errors() -> None:
+    G, x = np.eye(4), np.array([0.5, -0.25, 1.0, 0.0])
+    assert K.row_checks(G, G @ x + np.array([1.0, 0.0, 0.3, 0.5]), x, 3, 1e-7, -1e-6) == (False, (1,))
+    assert K.row_checks(G, G @ x + np.array([1.0, -2e-6, 0.3, 0.5]), x, -1, 1e-7, -1e-6) == (True, (1,))
+    assert K.row_checks(G, G @ x + np.array([1.0, 1e-7, 0.3, 0.5]), x, -1, 1e-7, -1e-6) is None
+    assert K.row_checks(G, np.array([np.nan, 1.0, 1.0, 1.0]), x, -1, 1e-7, -1e-6) is None
+    assert K.row_checks(np.zeros((0, 4)), np.zeros(0), x, -1, 1e-7, -1e-6) == (False, ())
+    with pytest.raises(ValueError, match="G"):
+        K.row_checks(np.zeros((3, 4)), np.zeros(2), x, -1, 1e-7, -1e-6)
+    with pytest.raises(ValueError, match="x"):
+        K.row_checks(G, np.zeros(4), np.zeros(3), -1, 1e-7, -1e-6)
