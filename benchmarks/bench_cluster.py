@@ -38,10 +38,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-from bsc_qp.study.design import plan_validation
 from bsc_qp.study.executors import CHUNK_TARGET_S, DaskExecutor, LocalDaskCluster
 from bsc_qp.study.runner import execute_runs
 from bsc_qp.study.store import read_rows, row_key, write_json_atomic
+from bsc_qp.study.sweep import plan_study
 
 OUT = Path(__file__).resolve().parents[1] / "out" / "benchmarks"
 WORKERS = 2
@@ -124,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--address", default=None, help="use this dask scheduler (HOST:PORT) instead of a local one")
     p.add_argument("--out", type=Path, default=OUT / "cluster.json")
     args = p.parse_args(argv)
-    specs = plan_validation(("qp",), args.operators, args.seed)
+    specs = plan_study("validation", ("qp",), args.operators, args.seed)
     with tempfile.TemporaryDirectory(prefix="bsc_qp_bench_cluster_") as tmp_s:
         tmp = Path(tmp_s)
         cluster = None if args.address else LocalDaskCluster(tmp / "dask", WORKERS)

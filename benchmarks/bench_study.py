@@ -26,8 +26,8 @@ import time
 from pathlib import Path
 
 from bsc_qp.study.design import BSC_CONTROLLERS
-from bsc_qp.study.runner import run_study
 from bsc_qp.study.store import write_json_atomic
+from bsc_qp.study.sweep import run_study
 
 #: Default output folder (git-ignored); the committed numbers the README quotes are in benchmarks/results/,
 #: refreshed only on purpose with --out benchmarks/results/...

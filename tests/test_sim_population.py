@@ -58,9 +58,9 @@ def test_bad_session_arguments_name_the_value() -> None:
 
 
 def test_study_runs_get_per_run_traits_shared_by_the_controllers_of_a_run() -> None:
-    from bsc_qp.study.design import plan_validation
+    from bsc_qp.study.sweep import plan_study
 
-    specs = plan_validation(("qp", "linear"), n_operators=2, seed=0)
+    specs = plan_study("validation", ("qp", "linear"), n_operators=2, seed=0)
     by_run: dict = {}
     for s in specs:
         by_run.setdefault((s.operator, s.condition.name), set()).add(s.operator_params)

@@ -27,7 +27,6 @@ import numpy as np
 import pytest
 import test_study_fakes as fakes
 
-from bsc_qp.study.design import plan_validation
 from bsc_qp.study.executors import (
     DaskExecutor,
     ExecutorError,
@@ -37,8 +36,9 @@ from bsc_qp.study.executors import (
     make_executor,
     parse_executor,
 )
-from bsc_qp.study.runner import StudyTerminated, execute_runs, run_study
+from bsc_qp.study.runner import StudyTerminated, execute_runs
 from bsc_qp.study.store import load_path, read_rows, row_key
+from bsc_qp.study.sweep import plan_study, run_study
 
 if os.environ.get("BSC_QP_REQUIRE_CLUSTER") == "1":
     import distributed  # noqa: F401 - CI installs the extra: fail loudly if it did not
@@ -183,7 +183,7 @@ def test_missing_extra_is_a_clear_error(monkeypatch, tmp_path, capsys):
 
 
 def test_unreachable_scheduler_is_named(tmp_path):
-    specs = plan_validation(("qp",), 1, 0, fakes.fake_operators)
+    specs = plan_study("validation", ("qp",), 1, 0, fakes.fake_operators)
     ex = DaskExecutor("dask://127.0.0.1:9", connect_timeout_s=1.0)
     with pytest.raises(ExecutorError, match=r"tcp://127\.0\.0\.1:9"):
         execute_runs(specs, tmp_path, episode_fn=fakes.fake_episode, executor=ex)
@@ -211,14 +211,14 @@ def test_study_on_the_cluster_equals_local(cluster, tmp_path):
     assert counts == {"planned": 30, "skipped": 0, "done": 30, "errors": 0}
     _assert_same_runs(local, remote)
     # a rerun into the finished folder resumes: nothing left, the cluster is not even contacted
-    again = execute_runs(plan_validation(KW["controllers"], 2, 5, fakes.fake_operators), remote,
+    again = execute_runs(plan_study("validation", KW["controllers"], 2, 5, fakes.fake_operators), remote,
                          episode_fn=fakes.fake_episode, executor="dask://127.0.0.1:9")
     assert again["skipped"] == 30 and again["done"] == 0
 
 
 def test_real_simulator_episodes_on_the_cluster_equal_local(cluster, tmp_path):
     pytest.importorskip("pymunk")
-    specs = plan_validation(("qp",), 1, 11)[:2]  # real simulated operator, real doorway episodes
+    specs = plan_study("validation", ("qp",), 1, 11)[:2]  # real simulated operator, real doorway episodes
     local, remote = tmp_path / "local", tmp_path / "cluster"
     execute_runs(specs, local)
     counts = execute_runs(specs, remote, executor=f"dask://{cluster.address.removeprefix('tcp://')}")
@@ -229,7 +229,7 @@ def test_real_simulator_episodes_on_the_cluster_equal_local(cluster, tmp_path):
 
 
 def test_a_run_that_kills_its_worker_every_time_is_an_error_and_the_rest_complete(cluster, tmp_path):
-    specs = plan_validation(("qp",), 2, 7, fakes.fake_operators)
+    specs = plan_study("validation", ("qp",), 2, 7, fakes.fake_operators)
     bad = next(s for s in specs if s.controller == "qp")
     remote, local = tmp_path / "cluster", tmp_path / "local"
     counts = execute_runs(specs, remote, episode_fn=fakes.ExitForSeed(bad.seed, "qp", sleep_s=0.02),
@@ -244,7 +244,7 @@ def test_a_run_that_kills_its_worker_every_time_is_an_error_and_the_rest_complet
 
 def test_sigterm_keeps_finished_rows_and_a_rerun_resumes(cluster, tmp_path):
     remote, local = tmp_path / "cluster", tmp_path / "local"
-    specs = plan_validation(KW["controllers"], 2, 5, fakes.fake_operators)
+    specs = plan_study("validation", KW["controllers"], 2, 5, fakes.fake_operators)
     _when_rows(remote, 4, lambda: os.kill(os.getpid(), signal.SIGTERM))
     with pytest.raises(StudyTerminated) as info:
         execute_runs(specs, remote, episode_fn=fakes.Slow(0.05), executor=cluster.address)
@@ -257,7 +257,7 @@ def test_killing_a_worker_mid_study_loses_no_run(tmp_path):
     c = _cluster(tmp_path / "dask")
     try:
         remote, local = tmp_path / "cluster", tmp_path / "local"
-        specs = plan_validation(KW["controllers"], 2, 5, fakes.fake_operators)
+        specs = plan_study("validation", KW["controllers"], 2, 5, fakes.fake_operators)
         seen: dict[str, int] = {}
 
         def kill() -> None:
@@ -311,7 +311,7 @@ def test_sweep_cli_on_the_cluster_equals_local(cluster, tmp_path):
 
 def test_a_lost_scheduler_stops_the_study_with_its_rows_and_another_cluster_resumes(cluster, tmp_path):
     remote, local = tmp_path / "cluster", tmp_path / "local"
-    specs = plan_validation(KW["controllers"], 2, 5, fakes.fake_operators)
+    specs = plan_study("validation", KW["controllers"], 2, 5, fakes.fake_operators)
     doomed = _cluster(tmp_path / "dask")
     try:
         _when_rows(remote, 3, lambda: os.killpg(doomed.scheduler.pid, signal.SIGKILL))
@@ -323,7 +323,7 @@ def test_a_lost_scheduler_stops_the_study_with_its_rows_and_another_cluster_resu
 
 
 def test_a_cluster_without_workers_is_waited_for_with_a_warning(tmp_path, capsys):
-    specs = plan_validation(("qp",), 1, 5, fakes.fake_operators)
+    specs = plan_study("validation", ("qp",), 1, 5, fakes.fake_operators)
     pythonpath = os.pathsep.join(p for p in (str(TESTS), os.environ.get("PYTHONPATH", "")) if p)
     with LocalDaskCluster(tmp_path / "dask", 0, env={"PYTHONPATH": pythonpath}) as empty:
         late = threading.Timer(6.0, lambda: empty.workers.append(empty.add_worker(0)))  # after the 5 s check

@@ -10,7 +10,6 @@ import test_study_fakes as fakes
 
 from bsc_qp.study.replication import operator_spread, success_table
 from bsc_qp.study.report import build_summary, render_markdown
-from bsc_qp.study.runner import run_study
 from bsc_qp.study.stats import (
     PAPER_HYPOTHESES,
     bootstrap_median_ci,
@@ -23,6 +22,7 @@ from bsc_qp.study.stats import (
     paper_hypotheses,
 )
 from bsc_qp.study.store import read_rows
+from bsc_qp.study.sweep import run_study
 
 
 def test_holm_hand_computed():

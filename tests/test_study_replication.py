@@ -12,11 +12,11 @@ import pytest
 import test_study_fakes as fakes
 
 from bsc_qp.cli import main as study_cli
-from bsc_qp.study.design import VALIDATION_CONDITIONS, derive_seed, parse_controllers, plan_dynamic, plan_validation
+from bsc_qp.study.design import VALIDATION_CONDITIONS, derive_seed, parse_controllers
 from bsc_qp.study.report import build_summary
-from bsc_qp.study.runner import run_study
 from bsc_qp.study.stats import PAPER_HYPOTHESES
 from bsc_qp.study.store import COLUMNS, append_row, read_rows
+from bsc_qp.study.sweep import plan_study, run_study
 
 ROOT = Path(__file__).resolve().parents[1]
 CTRLS = ("qp", "linear", "linear-angular")
@@ -30,7 +30,8 @@ def _old_seed(study: str, seed: int, op: int, cond: str) -> int:
 
 
 def test_replicate_seeds_distinct_deterministic_and_paired():
-    specs = plan_validation(("qp", "linear"), n_operators=4, seed=5, operators_fn=fakes.fake_operators, replicates=3)
+    specs = plan_study("validation", ("qp", "linear"), n_operators=4, seed=5, operators_fn=fakes.fake_operators,
+                       replicates=3)
     assert len(specs) == 3 * 4 * (1 + 7 * 2)
     by_unit: dict[tuple, set[int]] = {}
     for s in specs:
@@ -42,7 +43,8 @@ def test_replicate_seeds_distinct_deterministic_and_paired():
     # Replicate 0 is the unreplicated study's formula; later replicates are not.
     for (rep, op, cond), v in by_unit.items():
         assert (next(iter(v)) == _old_seed("validation", 5, op, cond)) == (rep == 0)
-    again = plan_validation(("qp", "linear"), n_operators=4, seed=5, operators_fn=fakes.fake_operators, replicates=3)
+    again = plan_study("validation", ("qp", "linear"), n_operators=4, seed=5, operators_fn=fakes.fake_operators,
+                       replicates=3)
     assert [(s.seed, s.order, s.replicate) for s in again] == [(s.seed, s.order, s.replicate) for s in specs]
     # Each replicate has its own session order, a permutation per operator.
     orders = {}
@@ -50,8 +52,8 @@ def test_replicate_seeds_distinct_deterministic_and_paired():
         orders.setdefault((s.replicate, s.operator), {})[s.condition.name] = s.order
     assert all(sorted(o.values()) == list(range(1, 9)) for o in orders.values())
     assert any(orders[(0, op)] != orders[(r, op)] for op in range(4) for r in (1, 2))
-    with pytest.raises(ValueError, match="replicates=0 is invalid: must be an integer >= 1"):
-        plan_dynamic(("qp",), n_operators=2, seed=0, operators_fn=fakes.fake_operators, replicates=0)
+    with pytest.raises(ValueError, match=r"replicates=0 is invalid: must be an integer in \[1, 1000\]"):
+        plan_study("dynamic", ("qp",), n_operators=2, seed=0, operators_fn=fakes.fake_operators, replicates=0)
     with pytest.raises(ValueError, match="replicate=-1 is invalid: must be an integer >= 0"):
         derive_seed("validation", 0, 0, "bsc", -1)
 
@@ -64,7 +66,7 @@ def test_replicates_1_reproduces_the_committed_study_plan():
     rows = [r for r in read_rows(csv) if r["replicate"] == 0]
     assert rows
     n_ops = max(r["operator"] for r in rows) + 1
-    plan = plan_validation(CTRLS, n_operators=n_ops, seed=0, operators_fn=fakes.fake_operators, replicates=1)
+    plan = plan_study("validation", CTRLS, n_operators=n_ops, seed=0, operators_fn=fakes.fake_operators, replicates=1)
     planned = {(s.operator, s.condition.name): (s.seed, s.order) for s in plan}
     for r in rows:
         assert planned[(r["operator"], r["condition"])] == (r["seed"], r["order"])
@@ -97,7 +99,7 @@ def test_csv_without_replicate_column_is_read_and_upgraded(tmp_path):
     if src.is_file() and src.read_text().splitlines()[0].split(",") == legacy:
         csv.write_text("\n".join(src.read_text().splitlines()[:4]) + "\n")
     else:  # build an old-style file by hand
-        specs = plan_validation(("qp",), 1, 0, fakes.fake_operators)[:3]
+        specs = plan_study("validation", ("qp",), 1, 0, fakes.fake_operators)[:3]
         lines = [",".join(legacy)]
         for s in specs:
             vals = {c: "" for c in legacy} | {
@@ -232,12 +234,12 @@ def test_report_shows_replication_tables(replicated, tmp_path):
 def test_drift_model_option_keeps_seeds_and_guards_the_folder(tmp_path, capsys):
     pytest.importorskip("bsc_qp.sim.disturbances")
     kw = dict(n_operators=2, seed=1, operators_fn=fakes.fake_operators)
-    gyro = plan_validation(("qp",), **kw)
-    frame = plan_validation(("qp",), drift_model="frame-rotation", **kw)
+    gyro = plan_study("validation", ("qp",), **kw)
+    frame = plan_study("validation", ("qp",), drift_model="frame-rotation", **kw)
     assert {s.condition.drift_model for s in frame} == {"frame-rotation"}
     assert [s.seed for s in frame] == [s.seed for s in gyro]  # paired across drift models
     with pytest.raises(ValueError, match="gyro-bias"):
-        plan_dynamic(("qp",), drift_model="wobble", **kw)
+        plan_study("dynamic", ("qp",), drift_model="wobble", **kw)
     run_kw = dict(kw, controllers=("qp",), episode_fn=fakes.fake_episode, report=False)
     run_study("validation", tmp_path, drift_model="frame-rotation", **run_kw)
     assert {r["drift_model"] for r in read_rows(tmp_path / "runs.csv")} == {"frame-rotation"}

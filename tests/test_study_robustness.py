@@ -13,15 +13,15 @@ import pytest
 import test_study_fakes as fakes
 
 from bsc_qp.cli import main as study_cli
-from bsc_qp.study.design import plan_validation
-from bsc_qp.study.runner import execute_runs, run_study
+from bsc_qp.study.runner import execute_runs
 from bsc_qp.study.store import COLUMNS, read_rows
+from bsc_qp.study.sweep import plan_study, run_study
 
 TESTS_DIR = Path(__file__).resolve().parent
 
 
 def test_dead_worker_costs_only_its_own_run(tmp_path):
-    specs = plan_validation(("qp", "linear"), 2, 3, fakes.fake_operators)
+    specs = plan_study("validation", ("qp", "linear"), 2, 3, fakes.fake_operators)
     bad = next(s for s in specs if s.operator == 0 and s.condition.name == "delay_1.0" and s.controller == "qp")
     counts = execute_runs(specs, tmp_path, episode_fn=fakes.ExitForSeed(bad.seed, "qp"), jobs=2)
     assert counts["done"] == len(specs) and counts["errors"] == 1
@@ -73,7 +73,7 @@ def test_sigterm_stops_workers_and_keeps_finished_rows(tmp_path):
         "import sys\n"
         f"sys.path.insert(0, {str(TESTS_DIR)!r})\n"
         "import test_study_fakes as fakes\n"
-        "from bsc_qp.study.runner import run_study\n"
+        "from bsc_qp.study.sweep import run_study\n"
         f"run_study('validation', {str(out)!r}, controllers=('qp',), n_operators=4, seed=3, jobs=2, report=False,\n"
         "          operators_fn=fakes.fake_operators, episode_fn=fakes.Slow(0.25))\n"
     )
@@ -121,7 +121,8 @@ def test_sigterm_stops_workers_and_keeps_finished_rows(tmp_path):
 
 def test_sigterm_handler_is_restored(tmp_path):
     before = signal.getsignal(signal.SIGTERM)
-    execute_runs(plan_validation(("qp",), 1, 0, fakes.fake_operators)[:2], tmp_path, episode_fn=fakes.fake_episode)
+    execute_runs(plan_study("validation", ("qp",), 1, 0, fakes.fake_operators)[:2], tmp_path,
+                 episode_fn=fakes.fake_episode)
     assert signal.getsignal(signal.SIGTERM) is before
 
 
@@ -137,7 +138,7 @@ def test_outputs_do_not_depend_on_jobs(tmp_path):
     keys = [(r["operator"], r["condition"], r["controller"]) for r in read_rows(tmp_path / "j2" / "runs.csv")]
     assert keys == [
         (s.operator, s.condition.name, s.controller)
-        for s in plan_validation(**{k: v for k, v in kw.items() if k != "controllers"}, controllers=kw["controllers"])
+        for s in plan_study("validation", **kw)
     ]
 
 

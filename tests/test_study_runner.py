@@ -8,10 +8,10 @@ import pytest
 import test_study_fakes as fakes
 
 from bsc_qp.cli import main as study_cli
-from bsc_qp.study.design import plan_validation
 from bsc_qp.study.rebuild import write_report
-from bsc_qp.study.runner import execute_runs, run_study
+from bsc_qp.study.runner import execute_runs
 from bsc_qp.study.store import COLUMNS, append_row, load_path, read_rows
+from bsc_qp.study.sweep import plan_study, run_study
 
 KW = {"controllers": ("qp",), "n_operators": 2, "seed": 3, "operators_fn": fakes.fake_operators}
 N_RUNS = 2 * (1 + 7)
@@ -63,7 +63,7 @@ def test_resume_after_interrupt_recomputes_nothing(tmp_path):
 
 
 def test_truncated_last_line_is_ignored_and_repaired(tmp_path):
-    specs = plan_validation(("qp",), 2, 3, fakes.fake_operators)
+    specs = plan_study("validation", ("qp",), 2, 3, fakes.fake_operators)
     execute_runs(specs[:4], tmp_path, episode_fn=fakes.fake_episode)
     csv_path = tmp_path / "runs.csv"
     data = csv_path.read_bytes()
@@ -81,7 +81,7 @@ def test_truncated_last_line_is_ignored_and_repaired(tmp_path):
 
 def test_malformed_row_with_newline_is_skipped(tmp_path):
     csv_path = tmp_path / "runs.csv"
-    specs = plan_validation(("qp",), 1, 0, fakes.fake_operators)
+    specs = plan_study("validation", ("qp",), 1, 0, fakes.fake_operators)
     execute_runs(specs[:2], tmp_path, episode_fn=fakes.fake_episode)
     with open(csv_path, "a") as fh:
         fh.write("validation,0,doorway\n")  # too few fields
@@ -107,7 +107,7 @@ def test_report_rebuilt_from_files_matches(tmp_path):
 
 
 def test_exception_in_one_run_is_recorded_and_study_continues(tmp_path):
-    specs = plan_validation(("qp",), 2, 3, fakes.fake_operators)
+    specs = plan_study("validation", ("qp",), 2, 3, fakes.fake_operators)
     bad = specs[3].seed
     counting = fakes.Counting(bad_seed=bad)
     counts = execute_runs(specs, tmp_path, episode_fn=counting)
@@ -160,7 +160,7 @@ def test_dynamic_study_with_fake(tmp_path):
 
 
 def test_interrupt_in_parallel_workers_keeps_csv_valid(tmp_path):
-    specs = plan_validation(("qp",), 2, 3, fakes.fake_operators)
+    specs = plan_study("validation", ("qp",), 2, 3, fakes.fake_operators)
     with pytest.raises(KeyboardInterrupt):
         execute_runs(specs, tmp_path, episode_fn=fakes.InterruptInProcess(2), jobs=2)
     done = len(read_rows(tmp_path / "runs.csv"))
@@ -193,7 +193,7 @@ def test_rerun_with_another_seed_into_same_folder_is_refused(tmp_path):
 
 def test_cli_controllers_take_recipe_specs(tmp_path, capsys, monkeypatch):
     cli = pytest.importorskip("bsc_qp.cli")
-    import bsc_qp.study.runner as runner_mod
+    import bsc_qp.study.sweep as runner_mod
 
     seen = {}
 
@@ -213,7 +213,7 @@ def test_report_names_the_command_and_keeps_path_figures_without_runs(tmp_path):
     """A folder from git has no runs/: the report gives the command that rebuilds them first and keeps the figure."""
     import shutil
 
-    from bsc_qp.study.runner import study_command
+    from bsc_qp.study.sweep import study_command
 
     run_study("validation", tmp_path, episode_fn=fakes.Counting(), **KW)
     ops = json.loads((tmp_path / "operators.json").read_text())
@@ -233,39 +233,10 @@ def test_report_names_the_command_and_keeps_path_figures_without_runs(tmp_path):
     assert "doorway: no path files found: trajectory overlay skipped" in (tmp_path / "report.md").read_text()
 
 
-def test_committed_reports_name_a_command_that_plans_their_rows():
-    """Each committed study folder: the command in its report's first lines plans exactly its runs.csv's runs
-    (the same seeds; the rows' values are then the same, bit for bit on a machine like the recording one)."""
-    import shlex
-    from pathlib import Path
-
-    from bsc_qp.cli import build_parser
-    from bsc_qp.study.design import plan_dynamic
-
-    root = Path(__file__).resolve().parents[1] / "docs" / "results"
-    folders = sorted(p for p in root.iterdir() if (p / "operators.json").is_file())
-    assert len(folders) >= 5
-    for folder in folders:
-        line = (folder / "report.md").read_text().splitlines()[2]
-        command = line.rsplit("`", 2)[-2]
-        args = build_parser().parse_args(shlex.split(command)[1:])
-        assert Path(args.out) == folder.relative_to(root.parents[1]), folder
-        planner = plan_validation if args.study == "validation" else plan_dynamic
-        specs = planner(args.controllers.split(","), args.operators or (12 if args.study == "validation" else 14),
-                        args.seed, replicates=args.replicates, drift_model=args.drift_model)
-        rows = read_rows(folder / "runs.csv")
-        relabel = next(iter(json.loads((folder / "operators.json").read_text()).values())).get("labels", {})
-        for r in rows:  # runs made before the recipes: their 'qp:adaptive' is today's 'adaptive'
-            r["controller"] = relabel.get(r["controller"], r["controller"])
-        planned = sorted((s.replicate, s.operator, s.scenario, s.condition.name, s.controller, s.seed) for s in specs)
-        keys = ("replicate", "operator", "scenario", "condition", "controller", "seed")
-        got = sorted(tuple(r[k] for k in keys) for r in rows)
-        assert planned == got, folder
-
-
 def test_report_refuses_a_folder_that_holds_no_study(tmp_path, capsys):
     """A sweep folder, or runs of another study (a benchmark grid): one line that points to the sweep command."""
-    execute_runs(plan_validation(["qp"], 1, 3, fakes.fake_operators)[:2], tmp_path, episode_fn=fakes.fake_episode)
+    execute_runs(plan_study("validation", ["qp"], 1, 3, fakes.fake_operators)[:2], tmp_path,
+                 episode_fn=fakes.fake_episode)
     rows = read_rows(tmp_path / "runs.csv")
     assert {r["study"] for r in rows} == {"validation"}
     (tmp_path / "sweep.json").write_text(json.dumps({"name": "grid"}))

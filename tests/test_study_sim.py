@@ -8,16 +8,16 @@ import pytest
 
 pytest.importorskip("bsc_qp.sim.runner")
 
-from bsc_qp.study.design import plan_validation  # noqa: E402
 from bsc_qp.study.rebuild import write_report  # noqa: E402
 from bsc_qp.study.runner import execute_runs  # noqa: E402
 from bsc_qp.study.store import read_rows  # noqa: E402
+from bsc_qp.study.sweep import plan_study  # noqa: E402
 
 KEEP = {"manual", "bsc", "delay_2.0", "drift_0.5"}
 
 
 def test_reduced_validation_study_with_real_simulator(tmp_path):
-    specs = [s for s in plan_validation(("qp",), n_operators=2, seed=0) if s.condition.name in KEEP]
+    specs = [s for s in plan_study("validation", ("qp",), n_operators=2, seed=0) if s.condition.name in KEEP]
     counts = execute_runs(specs, tmp_path, jobs=2)
     assert counts["done"] == len(specs) == 8
     rows = read_rows(tmp_path / "runs.csv")

@@ -10,13 +10,7 @@ import numpy as np
 import pytest
 from test_study_fakes import fake_operators
 
-from bsc_qp.study.design import (
-    VALIDATION_CONDITIONS,
-    derive_seed,
-    parse_controllers,
-    plan_dynamic,
-    plan_validation,
-)
+from bsc_qp.study.design import VALIDATION_CONDITIONS, derive_seed, parse_controllers
 from bsc_qp.study.stats import (
     DESCRIBE_STATISTICS,
     PAPER_HYPOTHESES,
@@ -29,6 +23,7 @@ from bsc_qp.study.stats import (
     summarise,
 )
 from bsc_qp.study.store import read_rows
+from bsc_qp.study.sweep import plan_study
 from bsc_qp.study.sweep_report import aggregate
 
 
@@ -161,7 +156,7 @@ def test_pooled_controller_test_uses_per_operator_means():
 
 
 def test_seeds_pair_controllers_and_order_is_a_permutation():
-    specs = plan_validation(("qp", "linear"), n_operators=3, seed=7, operators_fn=fake_operators)
+    specs = plan_study("validation", ("qp", "linear"), n_operators=3, seed=7, operators_fn=fake_operators)
     assert len(specs) == 3 * (1 + 7 * 2)
     by = {}
     for s in specs:
@@ -172,12 +167,12 @@ def test_seeds_pair_controllers_and_order_is_a_permutation():
     for op in range(3):
         orders = {s.condition.name: s.order for s in specs if s.operator == op}
         assert sorted(orders.values()) == list(range(1, len(VALIDATION_CONDITIONS) + 1))
-    again = plan_validation(("qp", "linear"), n_operators=3, seed=7, operators_fn=fake_operators)
+    again = plan_study("validation", ("qp", "linear"), n_operators=3, seed=7, operators_fn=fake_operators)
     assert [(s.seed, s.order) for s in again] == [(s.seed, s.order) for s in specs]
 
 
 def test_dynamic_plan_split_and_disturbance():
-    specs = plan_dynamic(("qp",), n_operators=14, seed=0, operators_fn=fake_operators)
+    specs = plan_study("dynamic", ("qp",), n_operators=14, seed=0, operators_fn=fake_operators)
     assert len(specs) == 28
     assert sum(1 for s in specs if s.scenario == "construction" and s.controller == "qp") == 7
     assert all(s.condition.delay_range_s == (0.5, 1.5) and s.condition.drift_rad_per_s == 0.1 for s in specs)

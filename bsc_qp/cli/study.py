@@ -2,7 +2,7 @@
 
 Examples::
 
-    bsc-qp study validation --controllers qp,linear --jobs 2 --out results/validation
+    bsc-qp study validation --controllers qp,linear --jobs 2 --out results/validation   # studies/validation.json
     bsc-qp study dynamic --operators 6 --seed 3 --out results/dynamic
     bsc-qp study validation --executor dask://127.0.0.1:8786 --out results/validation   # on a cluster
     bsc-qp sweep benchmarks/sweeps/control.json --out out/control --jobs 2
@@ -33,23 +33,29 @@ def register(sub: argparse._SubParsersAction) -> None:
             importing it).
     """
     require_modules(SIM_MODULES)
+    from ..study.design import STUDIES
+
     p = sub.add_parser(
         "study",
         help="run one of the paper's simulated user studies (resumable)",
-        description="Run the validation (doorway, 12 operators x 8 runs) or dynamic (construction + lab, 14 "
-        "operators, manual vs BSC) study. A rerun into the same --out folder skips finished runs.",
+        description="Run a shipped study file (bsc_qp/study/studies/NAME.json, a sweep file): validation (doorway, "
+        "12 operators x 8 runs) or dynamic (construction + lab, 14 operators, manual vs BSC). The options below "
+        "override the file's keys. A rerun into the same --out folder skips finished runs.",
     )
-    p.add_argument("study", choices=("validation", "dynamic"))
-    p.add_argument("--controllers", default="qp,linear,linear-angular",
+    p.add_argument("study", choices=STUDIES, help="the shipped study file to run")
+    p.add_argument("--controllers", default=None,
                    help="comma-separated recipe specs for the BSC conditions (bsc_qp.recipes: qp, qp+estimator, "
-                        "adaptive, linear-stop+estimator, package.module:factory, ...; not manual)")
+                        "adaptive, linear-stop+estimator, package.module:factory, ...; not manual; default the "
+                        "file's qp,linear,linear-angular)")
     p.add_argument("--operators", type=integer_type(minimum=1), default=None,
-                   help="number of simulated operators (default 12 / 14)")
-    p.add_argument("--seed", type=integer_type(minimum=0), default=0, help="study seed")
+                   help="number of simulated operators (default the file's 12 / 14; the dynamic study's two "
+                        "scenario groups are rescaled)")
+    p.add_argument("--seed", type=integer_type(minimum=0), default=None, help="study seed (default the file's, 0)")
     p.add_argument("--out", default=None, help="output folder (default results/study_<study>)")
     add_executor_options(p)
-    p.add_argument("--replicates", type=integer_type(minimum=1), default=1,
-                   help="independent replications: same operators, new run seeds (1 = the paper's single study)")
+    p.add_argument("--replicates", type=integer_type(minimum=1), default=None,
+                   help="independent replications: same operators, new run seeds (default the file's, 1 = the "
+                        "paper's single study)")
     p.add_argument("--drift-model", default=None,
                    help="odometry drift model of every condition: gyro-bias or frame-rotation (default: the study's, "
                         "gyro-bias); run seeds do not depend on it, so two folders with different models are paired")
@@ -95,9 +101,10 @@ def _executor(args: argparse.Namespace) -> Any:
 def _cmd_study(args: argparse.Namespace) -> int:
     from ..study.design import parse_controllers
     from ..study.executors import ExecutorError
-    from ..study.runner import StudyTerminated, run_study
+    from ..study.runner import StudyTerminated
+    from ..study.sweep import run_study
 
-    controllers = parse_controllers(args.controllers)
+    controllers = None if args.controllers is None else parse_controllers(args.controllers)
     executor = _executor(args)
     out = args.out or f"results/study_{args.study}"
     t0 = time.perf_counter()

@@ -5,8 +5,9 @@ Quick use::
     from bsc_qp.study import run_study
     run_study("validation", "results/validation", controllers=("qp", "linear"), jobs=2)
 
-See :mod:`bsc_qp.study.design` for the studies, :mod:`bsc_qp.study.runner` for execution
-and storage guarantees, :mod:`bsc_qp.study.stats` for the tests, and
+The studies are sweep files (``bsc_qp/study/studies/*.json``; :mod:`bsc_qp.study.sweep`: the schema, the one
+planner and the one pipeline); see :mod:`bsc_qp.study.design` for conditions and seeds,
+:mod:`bsc_qp.study.runner` for execution and storage guarantees, :mod:`bsc_qp.study.stats` for the tests, and
 :mod:`bsc_qp.study.report` for the outputs. Heavy dependencies (scipy, matplotlib, tqdm,
 the simulator) are imported lazily.
 """
@@ -22,14 +23,11 @@ if TYPE_CHECKING:  # the public names; each is imported on first use (bsc_qp._la
         Condition,
         RunSpec,
         derive_seed,
-        dynamic_conditions,
         parse_controllers,
-        plan_dynamic,
-        plan_validation,
     )
     from .rebuild import write_report
     from .report import build_summary
-    from .runner import STUDIES, StudyTerminated, execute_runs, run_one, run_study
+    from .runner import StudyTerminated, execute_runs, run_one
     from .stats import (
         PAPER_HYPOTHESES,
         PairedResult,
@@ -39,6 +37,7 @@ if TYPE_CHECKING:  # the public names; each is imported on first use (bsc_qp._la
         rank_biserial,
     )
     from .store import COLUMNS, METRIC_KEYS, read_rows
+    from .sweep import STUDIES, load_study, load_sweep, plan_study, plan_sweep, run_study, run_sweep
 
 
 __all__ = [
@@ -55,17 +54,19 @@ __all__ = [
     "build_summary",
     "controller_comparisons",
     "derive_seed",
-    "dynamic_conditions",
     "execute_runs",
     "paired_test",
     "paper_hypotheses",
     "parse_controllers",
-    "plan_dynamic",
-    "plan_validation",
+    "load_study",
+    "load_sweep",
+    "plan_study",
+    "plan_sweep",
     "rank_biserial",
     "read_rows",
     "run_one",
     "run_study",
+    "run_sweep",
     "write_report",
 ]
 

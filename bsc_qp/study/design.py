@@ -1,16 +1,23 @@
-"""The paper's two studies as lists of simulated runs.
+"""Conditions, run seeds and run specs: the pieces every planned run is made of.
 
 A *run* is one episode of the simulator: one simulated operator, one scenario,
-one condition (disturbance set-up), one controller. This module only *plans*
-runs; :mod:`bsc_qp.study.runner` executes them.
+one condition (disturbance set-up), one controller. The studies and sweeps are
+*planned* from their files by :func:`bsc_qp.study.sweep.plan_sweep` (the one
+planner) and executed by :mod:`bsc_qp.study.runner`; this module holds what
+the plans are made of.
 
-Validation study (paper Sec. IV, "doorway traversal", n = 12 volunteers,
-8 runs each): manual, BSC, BSC + delay {0.5, 1.0, 2.0} s, BSC + odometry drift
-{0.1, 0.3, 0.5} rad/s (paper Table I), in a random order per operator.
-Dynamic study (paper Sec. V, n = 14, 7 in the construction area and 7 in the
-lab): manual vs BSC with input and visual delay of 0.5-1.5 s (the paper's
-measured range) and drift from a defective IMU (the paper could not control
-it; here 0.1 rad/s, :data:`DYNAMIC_DRIFT_RAD_PER_S`).
+The paper's studies ship as sweep files (``bsc_qp/study/studies/*.json``):
+
+* ``validation.json`` (paper Sec. IV, "doorway traversal", n = 12 volunteers,
+  8 runs each): manual, BSC, BSC + delay {0.5, 1.0, 2.0} s, BSC + odometry drift
+  {0.1, 0.3, 0.5} rad/s (paper Table I), in a random order per operator.
+* ``dynamic.json`` (paper Sec. V, n = 14, 7 in the construction area and 7 in the
+  lab): manual vs BSC with input and visual delay of 0.5-1.5 s (the paper's
+  measured range) and drift from a defective IMU (the paper could not control
+  it; here 0.1 rad/s, :data:`DYNAMIC_DRIFT_RAD_PER_S`).
+
+:data:`VALIDATION_CONDITIONS`, :data:`DYNAMIC_DELAY_RANGE_S` and
+:data:`DYNAMIC_DRIFT_RAD_PER_S` are read from those files (one copy).
 
 Pairing. Every BSC condition is run once for each controller under test
 (``qp``, ``linear``, ``linear-angular``) with the *same* seed; the manual run
@@ -19,9 +26,9 @@ operator index, condition) only, never from the controller, so controller
 comparisons are exactly paired: same operator, same operator noise, same
 scenario randomisation.
 
-Order. The order of an operator's conditions is drawn from a seeded RNG and
-recorded (column ``order``, 1-based). Each run's operator traits come from
-``_run_operator`` (learning over the session position, fatigue, run-to-run
+Order. The order of an operator's conditions is drawn from a seeded RNG
+(:func:`session_order`) and recorded (column ``order``, 1-based). Each run's
+operator traits follow the session position (learning, fatigue, run-to-run
 variability seeded by the run's seed; :mod:`bsc_qp.sim.population`), so the
 order matters; the traits never depend on the controller.
 
@@ -39,42 +46,44 @@ each replicate (the seed never depends on the controller).
 
 from __future__ import annotations
 
-import dataclasses
+import json
+import math
 import zlib
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .._checks import integer
+from .._checks import Checker, integer
 
 __all__ = [
     "BSC_CONTROLLERS",
+    "CONDITION_KEYS",
     "DYNAMIC_DELAY_RANGE_S",
     "DYNAMIC_DRIFT_RAD_PER_S",
+    "STUDIES",
+    "STUDIES_DIR",
     "Condition",
     "RunSpec",
     "VALIDATION_CONDITIONS",
-    "dynamic_conditions",
     "derive_seed",
     "make_disturbance",
-    "plan_dynamic",
-    "plan_validation",
+    "parse_condition",
     "parse_controllers",
-    "with_drift_model",
     "expand_controllers",
+    "session_order",
+    "shipped_study",
 ]
 
 #: Blending controllers a BSC condition is run with (simulator controller names).
 BSC_CONTROLLERS: tuple[str, ...] = ("qp", "linear", "linear-angular")
 
-#: Delay range of the dynamic study [s], paper Sec. V ("the delay had a range of 0.5s-1.5s").
-DYNAMIC_DELAY_RANGE_S: tuple[float, float] = (0.5, 1.5)
-
-#: Odometry drift in the dynamic study [rad/s]. The paper had a defective IMU but no
-#: measured drift rate; 0.1 rad/s is the smallest rate of its validation study (Table I).
-DYNAMIC_DRIFT_RAD_PER_S: float = 0.1
+#: Folder of the shipped study files (``<name>.json``, sweep files: :mod:`bsc_qp.study.sweep`).
+STUDIES_DIR: Path = Path(__file__).resolve().with_name("studies")
+#: The shipped studies (``STUDIES_DIR/<name>.json``), in report order; ``bsc-qp study NAME`` runs one.
+STUDIES: tuple[str, ...] = ("validation", "dynamic")
 
 
 @dataclass(frozen=True)
@@ -105,34 +114,90 @@ class Condition:
     drift_model: str = "gyro-bias"
 
 
-#: Paper Table I: the eight runs of each volunteer in the validation study.
-VALIDATION_CONDITIONS: tuple[Condition, ...] = (
-    Condition("manual", manual=True),
-    Condition("bsc"),
-    Condition("delay_0.5", delay_s=0.5),
-    Condition("delay_1.0", delay_s=1.0),
-    Condition("delay_2.0", delay_s=2.0),
-    Condition("drift_0.1", drift_rad_per_s=0.1),
-    Condition("drift_0.3", drift_rad_per_s=0.3),
-    Condition("drift_0.5", drift_rad_per_s=0.5),
-)
+#: Keys of one entry of a sweep file's ``conditions`` (the fields of :class:`Condition`).
+CONDITION_KEYS: tuple[str, ...] = ("name", "manual", "delay_s", "delay_range_s", "visual_delay_s",
+                                   "visual_delay_range_s", "drift_rad_per_s", "drift_model")
 
 
-def dynamic_conditions(
-    delay_range_s: tuple[float, float] = DYNAMIC_DELAY_RANGE_S,
-    drift_rad_per_s: float = DYNAMIC_DRIFT_RAD_PER_S,
-) -> tuple[Condition, ...]:
-    """Manual and BSC under the dynamic study's uncontrolled delay and drift.
+def _delay_range(check: Checker, key: str, value: Any, maximum: float) -> tuple[float, float] | None:
+    if value is None:
+        return None
+    if not isinstance(value, list) or len(value) != 2:
+        raise check.error(key, value, "expected [min, max] in seconds, or null")
+    lo, hi = (check.number(f"{key}[{i}]", v, minimum=0.0, maximum=maximum, unit="s") for i, v in enumerate(value))
+    if lo > hi:
+        raise check.error(key, value, "min must be <= max")
+    return (lo, hi)
 
-    Both conditions carry the same disturbance: in the paper the same faulty robot and
-    radio link served the manual and the shared-control runs.
+
+def parse_condition(check: Checker, key: str, entry: Any, *, max_latency_s: float = math.inf,
+                    max_rate_rad_per_s: float = math.inf, drift_models: Sequence[str] | None = None) -> Condition:
+    """One checked entry of a sweep file's ``conditions`` (keys :data:`CONDITION_KEYS`, the :class:`Condition` fields).
+
+    Args:
+        check: The file's checker (its errors name the file).
+        key: The entry's name in messages, e.g. ``conditions[2]``.
+        entry: The entry (a mapping; ``name`` required, every other key defaults as in :class:`Condition`).
+        max_latency_s: Largest delay [s] (``bsc_qp.sim.disturbances.MAX_LATENCY_S`` in a sweep).
+        max_rate_rad_per_s: Largest drift magnitude [rad/s].
+        drift_models: Accepted drift models (None: any string).
+
+    Raises:
+        ValueError: ``check``'s error naming ``key.<field>`` and the bad value.
     """
-    common: dict[str, Any] = {
-        "delay_range_s": delay_range_s,
-        "visual_delay_range_s": delay_range_s,
-        "drift_rad_per_s": drift_rad_per_s,
-    }
-    return (Condition("manual", manual=True, **common), Condition("bsc", **common))
+    data = check.mapping(key, entry, CONDITION_KEYS)
+    if "name" not in data:
+        raise check.error(f"{key}.name", None, "missing required key")
+    delay, vis = (check.number(f"{key}.{k}", data.get(k, 0.0), minimum=0.0, maximum=max_latency_s, unit="s")
+                  for k in ("delay_s", "visual_delay_s"))
+    for fixed, ranged in (("delay_s", "delay_range_s"), ("visual_delay_s", "visual_delay_range_s")):
+        if data.get(fixed) and data.get(ranged) is not None:
+            raise check.error(f"{key}.{ranged}", data[ranged], f"give {fixed} or {ranged}, not both (a range replaces "
+                              "the fixed delay)")
+    return Condition(
+        name=check.text(f"{key}.name", data["name"], identifier=True),
+        manual=check.flag(f"{key}.manual", data.get("manual", False)),
+        delay_s=delay,
+        delay_range_s=_delay_range(check, f"{key}.delay_range_s", data.get("delay_range_s"), max_latency_s),
+        visual_delay_s=vis,
+        visual_delay_range_s=_delay_range(check, f"{key}.visual_delay_range_s", data.get("visual_delay_range_s"),
+                                          max_latency_s),
+        drift_rad_per_s=check.number(f"{key}.drift_rad_per_s", data.get("drift_rad_per_s", 0.0),
+                                     magnitude=max_rate_rad_per_s, unit="rad/s"),
+        drift_model=check.text(f"{key}.drift_model", data.get("drift_model", "gyro-bias"), choices=drift_models),
+    )
+
+
+def shipped_study(name: str) -> Path:
+    """The shipped sweep file of a study (``bsc_qp/study/studies/<name>.json``).
+
+    Raises:
+        ValueError: No such study (the message lists the shipped ones).
+    """
+    path = STUDIES_DIR / f"{name}.json"
+    if not isinstance(name, str) or "/" in name or not path.is_file():
+        raise ValueError(f"unknown study {name!r}; choose from {list(STUDIES)}")
+    return path
+
+
+def _shipped_conditions(name: str) -> tuple[Condition, ...]:
+    """The conditions of a shipped study file (checked in full when the file is planned)."""
+    data = json.loads(shipped_study(name).read_text())
+    check = Checker(lambda k, v, why: ValueError(f"{shipped_study(name)}: {k}={v!r} is invalid: {why}"))
+    return tuple(parse_condition(check, f"conditions[{i}]", c) for i, c in enumerate(data["conditions"]))
+
+
+#: Paper Table I: the eight runs of each volunteer in the validation study (``studies/validation.json``).
+VALIDATION_CONDITIONS: tuple[Condition, ...] = _shipped_conditions("validation")
+
+_DYNAMIC_BSC = _shipped_conditions("dynamic")[-1]
+#: Delay range of the dynamic study [s], paper Sec. V ("the delay had a range of 0.5s-1.5s")
+#: (``studies/dynamic.json``).
+DYNAMIC_DELAY_RANGE_S: tuple[float, float] = _DYNAMIC_BSC.delay_range_s or (0.0, 0.0)
+
+#: Odometry drift in the dynamic study [rad/s] (``studies/dynamic.json``). The paper had a defective IMU but no
+#: measured drift rate; 0.1 rad/s is the smallest rate of its validation study (Table I).
+DYNAMIC_DRIFT_RAD_PER_S: float = _DYNAMIC_BSC.drift_rad_per_s
 
 
 @dataclass(frozen=True)
@@ -146,9 +211,9 @@ class RunSpec:
         condition: The condition.
         controller: Simulator controller name (``"manual"``, ``"qp"``, ...).
         seed: Episode seed given to the simulator.
-        order: 1-based position of this condition in the operator's session.
-        operator_params: The simulated operator's parameters (``OperatorParams``) or None
-            for the simulator default (see ``_run_operator``).
+        order: 1-based position of this run in the operator's session (0: no session, a sweep grid's run).
+        operator_params: The simulated operator's parameters on this run (``OperatorParams``, after the session
+            effects) or None for the simulator default.
         replicate: 0-based replication index (0 = the unreplicated study).
     """
 
@@ -202,8 +267,12 @@ def derive_seed(study: str, study_seed: int, operator: int, condition: str, repl
     return int(state[0] >> 1)
 
 
-def _session_order(study: str, study_seed: int, operator: int, n: int, replicate: int = 0) -> list[int]:
-    """Seeded random 1-based positions of ``n`` conditions for one operator in one replicate."""
+def session_order(study: str, study_seed: int, operator: int, n: int, replicate: int = 0) -> list[int]:
+    """Seeded random 1-based session positions of an operator's ``n`` runs (in plan order) in one replicate.
+
+    Returns:
+        ``order[k]`` = the position at which run ``k`` happens (a permutation of 1..n).
+    """
     tag = zlib.crc32(f"{study}:order".encode())
     rng = np.random.default_rng(_entropy(study_seed, operator, tag, replicate))
     perm = rng.permutation(n)  # perm[k] = index of the condition run at position k
@@ -241,135 +310,6 @@ def parse_controllers(text: str | Sequence[str]) -> tuple[str, ...]:
 def expand_controllers(condition: Condition, controllers: Sequence[str]) -> tuple[str, ...]:
     """Simulator controllers a condition runs with: ``("manual",)`` or the BSC controllers."""
     return ("manual",) if condition.manual else tuple(controllers)
-
-
-def with_drift_model(conditions: Sequence[Condition], drift_model: str | None) -> tuple[Condition, ...]:
-    """The conditions with their odometry drift model set (None = keep each condition's own).
-
-    Raises:
-        ValueError: ``drift_model`` is not one of ``bsc_qp.sim.disturbances.DRIFT_MODELS`` (listed).
-    """
-    if drift_model is None:
-        return tuple(conditions)
-    from bsc_qp.sim.disturbances import DRIFT_MODELS  # lazy: study -> sim dependency
-
-    if drift_model not in DRIFT_MODELS:
-        raise ValueError(f"unknown drift model {drift_model!r}; choose from {list(DRIFT_MODELS)}")
-    return tuple(dataclasses.replace(c, drift_model=drift_model) for c in conditions)
-
-
-def _check_replicates(replicates: int) -> int:
-    return integer("replicates", replicates, minimum=1)
-
-
-def _plan(
-    study: str,
-    scenarios: Sequence[str],
-    conditions: Sequence[Condition],
-    controllers: Sequence[str],
-    seed: int,
-    operators_params: Sequence[Any],
-    replicates: int = 1,
-) -> list[RunSpec]:
-    """Runs of ``replicates`` replications, replicate-major (replicate 0 first: the unreplicated study)."""
-    specs: list[RunSpec] = []
-    effects = _session_effects(operators_params, seed)
-    for rep in range(_check_replicates(replicates)):
-        for op, (scenario, params) in enumerate(zip(scenarios, operators_params, strict=True)):
-            order = _session_order(study, seed, op, len(conditions), rep)
-            for cond, position in zip(conditions, order, strict=True):
-                run_seed = derive_seed(study, seed, op, cond.name, rep)
-                run_params = _run_operator(params, effects[op], position, len(conditions), run_seed)
-                for ctrl in expand_controllers(cond, controllers):
-                    specs.append(RunSpec(study, op, scenario, cond, ctrl, run_seed, position, run_params, rep))
-    return specs
-
-
-def _session_effects(operators_params: Sequence[Any], seed: int) -> list[Any]:
-    """Learning, fatigue and run-to-run variability per operator (:mod:`bsc_qp.sim.population`);
-    None for stand-in operators that are not ``OperatorParams`` (test fakes)."""
-    from bsc_qp.sim.operators import OperatorParams  # lazy: study -> sim dependency
-    from bsc_qp.sim.population import sample_session_effects
-
-    effects = sample_session_effects(len(operators_params), seed)
-    return [e if isinstance(p, OperatorParams) else None for p, e in zip(operators_params, effects, strict=True)]
-
-
-def _run_operator(params: Any, effects: Any, position: int, n_runs: int, run_seed: int) -> Any:
-    """The operator's traits on the run at 1-based session ``position`` (same for every controller)."""
-    if effects is None:
-        return params
-    from bsc_qp.sim.population import session_operator
-
-    return session_operator(params, effects, position - 1, n_runs, run_seed)
-
-
-def _default_operators(n: int, seed: int) -> list[Any]:
-    from bsc_qp.sim.operators import sample_operators  # lazy: study -> sim dependency
-
-    return list(sample_operators(n, seed))
-
-
-def plan_validation(
-    controllers: Sequence[str] = BSC_CONTROLLERS,
-    n_operators: int = 12,
-    seed: int = 0,
-    operators_fn: Callable[[int, int], Sequence[Any]] | None = None,
-    scenario: str = "doorway",
-    replicates: int = 1,
-    drift_model: str | None = None,
-) -> list[RunSpec]:
-    """Plan the validation study (paper Sec. IV): ``n_operators`` x 8 conditions on ``doorway``.
-
-    Args:
-        controllers: BSC controllers each BSC condition runs with.
-        n_operators: Number of simulated operators (paper: 12).
-        seed: Study seed; operators are ``operators_fn(n_operators, seed)``.
-        operators_fn: Operator population sampler; default ``bsc_qp.sim.operators.sample_operators``.
-        scenario: Scenario name.
-        replicates: Replications (same operators, new run seeds); 1 = the paper's single study.
-        drift_model: Odometry drift model of every condition; None = :class:`Condition`'s default.
-            The run seeds do not depend on it, so two drift models are compared on paired runs.
-
-    Returns:
-        Run specs; ``replicates * n_operators * (1 + 7 * len(controllers))`` of them.
-
-    Raises:
-        ValueError: ``replicates`` is not an integer >= 1, or an unknown ``drift_model``.
-    """
-    conds = with_drift_model(VALIDATION_CONDITIONS, drift_model)
-    ops = (operators_fn or _default_operators)(n_operators, seed)
-    return _plan("validation", [scenario] * n_operators, conds, controllers, seed, ops, replicates)
-
-
-def plan_dynamic(
-    controllers: Sequence[str] = BSC_CONTROLLERS,
-    n_operators: int = 14,
-    seed: int = 0,
-    operators_fn: Callable[[int, int], Sequence[Any]] | None = None,
-    delay_range_s: tuple[float, float] = DYNAMIC_DELAY_RANGE_S,
-    drift_rad_per_s: float = DYNAMIC_DRIFT_RAD_PER_S,
-    replicates: int = 1,
-    drift_model: str | None = None,
-) -> list[RunSpec]:
-    """Plan the dynamic study (paper Sec. V): manual vs BSC in ``construction`` and ``lab``.
-
-    The first ``ceil(n/2)`` operators drive in ``construction``, the rest in ``lab``
-    (paper: 7 + 7). Each run has its own seed, so the scenario's randomised obstacles and
-    people are placed anew per run ("obstacle locations changed across tests").
-    ``replicates`` and ``drift_model`` as in :func:`plan_validation`.
-
-    Returns:
-        Run specs; ``replicates * n_operators * (1 + len(controllers))`` of them.
-
-    Raises:
-        ValueError: ``replicates`` is not an integer >= 1, or an unknown ``drift_model``.
-    """
-    conds = with_drift_model(dynamic_conditions(delay_range_s, drift_rad_per_s), drift_model)
-    ops = (operators_fn or _default_operators)(n_operators, seed)
-    n_construction = (n_operators + 1) // 2
-    scenarios = ["construction"] * n_construction + ["lab"] * (n_operators - n_construction)
-    return _plan("dynamic", scenarios, conds, controllers, seed, ops, replicates)
 
 
 def make_disturbance(condition: Condition) -> Any:

@@ -255,7 +255,7 @@ def render_markdown(summary: Mapping[str, Any], figures: Mapping[str, Sequence[s
         who: What the study's operators are (``"participants"`` for people in the browser kit).
         heading: Markdown level of the sections (``"###"`` to nest the report in another).
         commands: Per study, the command that regenerates its runs (``operators.json``'s ``command``, see
-            :func:`bsc_qp.study.runner.study_command`); given first.
+            :func:`bsc_qp.study.sweep.study_command`); given first.
         labels: Controller labels of the rows that the command spells otherwise (``operators.json``'s
             ``labels``: results made before the recipes call today's ``adaptive`` ``qp:adaptive``).
     """

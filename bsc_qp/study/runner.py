@@ -1,8 +1,8 @@
 """Execute planned runs: in parallel, resumable, one failure never stops a study.
 
-:func:`execute_runs` is the machinery shared by the studies and the control
-benchmark; :func:`run_study` plans one of the paper's studies, executes it and
-writes the report.
+:func:`execute_runs` is the machinery behind every study and sweep; the one pipeline that plans, checks the
+folder, writes its metadata, calls it and reports is :func:`bsc_qp.study.sweep.run_sweep` (``bsc-qp study NAME``
+is :func:`bsc_qp.study.sweep.run_study`: a shipped sweep file with the options as overrides).
 
 Failed runs. A run whose episode ends without reaching the goal
 (``success = False``: time limit or other termination) is kept with the
@@ -31,9 +31,7 @@ workers (on a cluster: cancels the study's pending chunks) and raises
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import functools
-import json
 import math
 import os
 import signal
@@ -45,9 +43,9 @@ from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from .design import BSC_CONTROLLERS, RunSpec, make_disturbance, parse_controllers, plan_dynamic, plan_validation
+from .design import RunSpec, make_disturbance
 from .executors import MAX_WORKER_KILLS, Executor, ExecutorError, make_executor
-from .store import METRIC_KEYS, append_row, read_rows, row_key, save_path, write_json_atomic
+from .store import METRIC_KEYS, append_row, read_rows, row_key, save_path
 
 __all__ = [
     "EpisodeFn",
@@ -56,16 +54,10 @@ __all__ = [
     "StudyTerminated",
     "execute_runs",
     "run_one",
-    "run_study",
-    "study_command",
-    "STUDIES",
 ]
 
 #: Signature of ``bsc_qp.sim.runner.run_episode`` (interface contract).
 EpisodeFn = Callable[..., Any]
-
-#: Study names accepted by :func:`run_study`.
-STUDIES: tuple[str, ...] = ("validation", "dynamic")
 
 CSV_NAME = "runs.csv"
 RUNS_DIR = "runs"
@@ -357,152 +349,3 @@ def _worker_crash_row(spec: RunSpec, error: str) -> dict[str, Any]:
     row["error"] = error
     row["wall_s"] = None
     return row
-
-
-def _operator_record(params: Any) -> Any:
-    if params is None:
-        return None
-    if dataclasses.is_dataclass(params) and not isinstance(params, type):
-        return dataclasses.asdict(params)
-    return repr(params)
-
-
-def study_command(study: str, out: str | os.PathLike[str], controllers: Sequence[str], n_operators: int | None,
-                  seed: int, replicates: int, drift_model: str | None) -> str:
-    """The ``bsc-qp study`` command that plans exactly these runs into ``out`` (every option spelled out).
-
-    Same seeds give the same bits, so the command rebuilds the folder's ``runs.csv`` rows (wall times aside)
-    and the per-run path files under ``runs/``, which are not kept in git. ``--jobs`` and ``--executor`` do
-    not change a run, so they are left out.
-    """
-    import shlex
-
-    parts = ["bsc-qp", "study", study, "--controllers", ",".join(controllers)]
-    if n_operators is not None:
-        parts += ["--operators", str(n_operators)]
-    parts += ["--seed", str(seed), "--replicates", str(replicates)]
-    if drift_model is not None:
-        parts += ["--drift-model", drift_model]
-    parts += ["--out", Path(out).as_posix()]
-    return shlex.join(parts)
-
-
-def run_study(
-    study: str,
-    out_dir: str | os.PathLike[str],
-    *,
-    controllers: Sequence[str] = BSC_CONTROLLERS,
-    n_operators: int | None = None,
-    seed: int = 0,
-    jobs: int = 1,
-    progress: bool = False,
-    episode_fn: EpisodeFn | None = None,
-    executor: str | Executor = "local",
-    operators_fn: Callable[[int, int], Sequence[Any]] | None = None,
-    retry_errors: bool = False,
-    report: bool = True,
-    replicates: int = 1,
-    drift_model: str | None = None,
-) -> dict[str, int]:
-    """Plan, execute (resuming) and report one of the paper's studies.
-
-    Args:
-        study: ``"validation"`` (paper Sec. IV) or ``"dynamic"`` (paper Sec. V).
-        out_dir: Output folder; a rerun into the same folder skips finished runs.
-        controllers: BSC controllers (subset of ``qp``, ``linear``, ``linear-angular``).
-        n_operators: Simulated operators; default the paper's 12 / 14.
-        seed: Study seed (operators, run seeds, condition orders derive from it).
-        jobs: Worker processes.
-        progress: tqdm progress bar on stderr.
-        episode_fn: ``run_episode`` replacement (tests); default the simulator's.
-        executor: Where the runs execute: ``"local"`` (``jobs`` processes) or ``"dask://HOST:PORT"``
-            (:func:`execute_runs`).
-        operators_fn: ``sample_operators`` replacement (tests); default the simulator's.
-        retry_errors: Redo runs that were recorded with an error.
-        report: Write ``summary.json``, ``report.md`` and the figures afterwards.
-        replicates: Independent replications (same operators, new run seeds, see
-            :mod:`bsc_qp.study.design`); 1 = the unreplicated study. A folder run with fewer
-            replicates is extended (its runs are skipped).
-
-    Returns:
-        Counts from :func:`execute_runs`.
-
-    Raises:
-        ValueError: Unknown study, controller or drift model, ``replicates < 1``, or ``out_dir``
-            holds runs of this study made with another seed or drift model (mixing them would break
-            the pairing, and the resume key would take one for the other).
-    """
-    controllers = parse_controllers(controllers)
-    engine, owned = make_executor(executor, jobs)  # a bad name fails before any file is written
-    try:
-        return _run_study(study, Path(out_dir), engine, controllers, n_operators, seed, progress, episode_fn,
-                          operators_fn, retry_errors, report, replicates, drift_model)
-    finally:
-        if owned:
-            engine.close()
-
-
-def _run_study(
-    study: str,
-    out: Path,
-    engine: Executor,
-    controllers: Sequence[str],
-    n_operators: int | None,
-    seed: int,
-    progress: bool,
-    episode_fn: EpisodeFn | None,
-    operators_fn: Callable[[int, int], Sequence[Any]] | None,
-    retry_errors: bool,
-    report: bool,
-    replicates: int,
-    drift_model: str | None,
-) -> dict[str, int]:
-    kw: dict[str, Any] = {"replicates": replicates, "drift_model": drift_model}
-    if study == "validation":
-        specs = plan_validation(controllers, n_operators or 12, seed, operators_fn, **kw)
-    elif study == "dynamic":
-        specs = plan_dynamic(controllers, n_operators or 14, seed, operators_fn, **kw)
-    else:
-        raise ValueError(f"unknown study {study!r}; choose from {list(STUDIES)}")
-    out.mkdir(parents=True, exist_ok=True)
-    planned = {(s.replicate, s.operator, s.condition.name): s.seed for s in specs}
-    existing = read_rows(out / CSV_NAME)
-    clash = [
-        r
-        for r in existing
-        if r["study"] == study
-        and r["source"] == "sim"
-        and planned.get((r["replicate"], r["operator"], r["condition"]), r["seed"]) != r["seed"]
-    ]
-    if clash:
-        raise ValueError(
-            f"{out / CSV_NAME} already holds {len(clash)} {study} runs made with another study seed; "
-            "use another output folder"
-        )
-    models = {s.condition.drift_model for s in specs}
-    other_model = sorted({str(r["drift_model"]) for r in existing if r["study"] == study and r["source"] == "sim"}
-                         - models)
-    if other_model:
-        raise ValueError(
-            f"{out / CSV_NAME} already holds {study} runs made with drift model {', '.join(other_model)}, "
-            f"not {', '.join(sorted(models))}; use another output folder"
-        )
-    ops_path = out / "operators.json"
-    ops_all = json.loads(ops_path.read_text()) if ops_path.exists() else {}
-    seen: dict[int, Any] = {}
-    for s in specs:
-        seen.setdefault(s.operator, _operator_record(s.operator_params))
-    ops_all[study] = {"seed": seed, "operators": [seen[k] for k in sorted(seen)]}
-    if episode_fn is None and operators_fn is None:  # the simulator's own episodes: a command rebuilds them
-        ops_all[study]["command"] = study_command(study, out, controllers, n_operators, seed, replicates, drift_model)
-    write_json_atomic(ops_path, ops_all)
-    n_reps = len({s.replicate for s in specs})
-    desc = f"{study} runs" + (f" ({n_reps} replicates)" if n_reps > 1 else "")
-    counts = execute_runs(
-        specs, out, episode_fn=episode_fn, progress=progress, retry_errors=retry_errors, desc=desc, executor=engine
-    )
-    if report:
-        from .rebuild import write_report
-
-        write_report(out)
-    return counts

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from ..sim.metrics import METRIC_NAMES
-from .design import BSC_CONTROLLERS, VALIDATION_CONDITIONS
+from .design import BSC_CONTROLLERS, STUDIES, VALIDATION_CONDITIONS
 
 __all__ = [
     "ADDED_COLUMNS",
@@ -181,7 +181,7 @@ def row_key(row: Mapping[str, Any]) -> tuple[str, int | str, str, str, int]:
 
 
 #: The order of studies, conditions and controllers in tables, reports and sorted rows (one copy).
-STUDY_ORDER = ("validation", "dynamic")
+STUDY_ORDER = STUDIES
 #: Condition order of the plans (the dynamic study's "manual", "bsc" are among the validation study's).
 CONDITION_ORDER = tuple(c.name for c in VALIDATION_CONDITIONS)
 CONTROLLER_ORDER = ("manual", *BSC_CONTROLLERS)
