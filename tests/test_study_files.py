@@ -201,6 +201,7 @@ def test_study_keys_named_conditions_groups_and_sessions() -> None:
     assert {(s.operator, s.scenario) for s in specs} == {(0, "doorway"), (1, "doorway"), (2, "lab")}
     assert {s.condition.name for s in specs} == {"manual", "late", "drift"}  # one scenario each: names kept
     assert {s.controller for s in specs if s.condition.manual} == {"manual"}
+    assert sweep.run_controllers == ("manual", "qp", "linear") == tuple(dict.fromkeys(s.controller for s in specs))
     for rep in (0, 1):
         for op in range(3):
             orders = {s.condition.name: s.order for s in specs if s.replicate == rep and s.operator == op}

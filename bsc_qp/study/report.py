@@ -34,6 +34,7 @@ from .store import (
     SOURCES,
     STUDY_ORDER,
     operator_sort_key,
+    order_rank,
     write_bytes_atomic,
     write_json_atomic,
 )
@@ -51,7 +52,6 @@ from .tables import (
 __all__ = ["NotAStudyFolder", "PAPER_STUDIES", "build_summary", "recorded_labels", "regenerate_commands",
            "render_markdown", "sorted_rows", "study_figures", "write_study_report"]
 
-_SOURCE_RANK = {s: i for i, s in enumerate(SOURCES)}
 
 NOTES: dict[str, str] = {
     "pairing": (
@@ -124,26 +124,19 @@ def _controllers(rows: Sequence[Mapping[str, Any]]) -> list[str]:
 
 
 def _ordered_unique(values: Sequence[str], preferred: Sequence[str]) -> list[str]:
-    seen = list(dict.fromkeys(values))
-    return [v for v in preferred if v in seen] + sorted(v for v in seen if v not in preferred)
+    return sorted(set(values), key=lambda v: order_rank(v, preferred))
 
 
 def sorted_rows(rows: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
     """Rows in a canonical order (independent of completion order in a parallel run)."""
-    cond_rank = {c: i for i, c in enumerate(CONDITION_ORDER)}
-    ctrl_rank = {c: i for i, c in enumerate(CONTROLLER_ORDER)}
-    study_rank = {s: i for i, s in enumerate(STUDY_ORDER)}
     return sorted(
         rows,
         key=lambda r: (
-            study_rank.get(r["study"], 99),
-            r["study"],
+            order_rank(r["study"], STUDY_ORDER),
             r["scenario"],
-            cond_rank.get(r["condition"], 99),
-            r["condition"],
-            ctrl_rank.get(r["controller"], 99),
-            r["controller"],
-            _SOURCE_RANK.get(r.get("source", "sim"), 99),
+            order_rank(r["condition"], CONDITION_ORDER),
+            order_rank(r["controller"], CONTROLLER_ORDER),
+            order_rank(r.get("source", "sim"), SOURCES),
             operator_sort_key(r["operator"]),
             int(r["seed"]),
         ),

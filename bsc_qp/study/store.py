@@ -23,7 +23,7 @@ import io
 import json
 import math
 import os
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +42,7 @@ __all__ = [
     "load_path",
     "operator_id",
     "operator_sort_key",
+    "order_rank",
     "plan_order_key",
     "read_rows",
     "row_key",
@@ -187,11 +188,13 @@ CONDITION_ORDER = tuple(c.name for c in VALIDATION_CONDITIONS)
 CONTROLLER_ORDER = ("manual", *BSC_CONTROLLERS)
 
 
-def _rank(value: str, order: tuple[str, ...]) -> tuple[int, str]:
+def order_rank(value: str, order: Sequence[str]) -> tuple[int, str]:
+    """Sort key of a name in one of the order tables: the known names in the table's order, then the unknown ones
+    alphabetically."""
     try:
-        return (order.index(value), "")
+        return (list(order).index(value), "")
     except ValueError:
-        return (len(order), value)  # unknown names after the known ones, alphabetically
+        return (len(order), value)
 
 
 def plan_order_key(row: Mapping[str, Any]) -> tuple:
@@ -201,12 +204,12 @@ def plan_order_key(row: Mapping[str, Any]) -> tuple:
     Independent of the order in which parallel workers finished (the CSV's order).
     """
     return (
-        _rank(str(row["study"]), STUDY_ORDER),
-        _rank(str(row.get("source", "sim")), SOURCES),
+        order_rank(str(row["study"]), STUDY_ORDER),
+        order_rank(str(row.get("source", "sim")), SOURCES),
         int(row.get("replicate", 0)),
         operator_sort_key(row["operator"]),
-        _rank(str(row["condition"]), CONDITION_ORDER),
-        _rank(str(row["controller"]), CONTROLLER_ORDER),
+        order_rank(str(row["condition"]), CONDITION_ORDER),
+        order_rank(str(row["controller"]), CONTROLLER_ORDER),
         int(row["seed"]),
     )
 

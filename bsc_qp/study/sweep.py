@@ -243,6 +243,13 @@ class Sweep:
         return ("manual",) if condition.manual else self.controllers
 
     @property
+    def run_controllers(self) -> tuple[str, ...]:
+        """Every controller a run of the plan uses: :attr:`controllers`, after ``manual`` when a manual condition
+        runs it (tables of all the rows iterate these)."""
+        manual = ("manual",) if any(c.manual for c in self.conditions) else ()
+        return tuple(dict.fromkeys((*manual, *self.controllers)))
+
+    @property
     def n_cells(self) -> int:
         """Conditions per scenario (grid cells, or the named conditions)."""
         return len(self.conditions) or (len(self.delays_s) * len(self.visual_delays_s) * len(self.drifts_rad_per_s)
