@@ -180,7 +180,9 @@ class QPAssembly:
             rep = fill(ctx)
             if rep is not None:
                 reports[name] = rep
-        if self.n_eq:
+        if self.n_eq == 1:  # a differential drive's one nonholonomic row: a scalar is cheaper than copyto
+            self._lower_eq[0] = self.b[0]
+        elif self.n_eq:
             np.copyto(self._lower_eq, self.b)
         return reports
 

@@ -62,6 +62,7 @@ SAFE_DT_S = 1.0e-3
 _REAL_TYPES = (int, float, np.integer, np.floating)
 _NO_DIST = np.zeros(0)
 _NO_DIST.flags.writeable = False
+_FLOAT64 = np.dtype(np.float64)
 
 
 @dataclass(frozen=True, slots=True)
@@ -163,6 +164,11 @@ def _pose(pose: Any) -> Pose2D:
 def _goal(goal: Any) -> tuple[float, float] | None:
     if goal is None:
         return None
+    if type(goal) is tuple and len(goal) == 2:  # the common case first: two floats of sane size, as they are
+        gx, gy = goal
+        b = MAX_COORDINATE
+        if type(gx) is float and type(gy) is float and -b <= gx <= b and -b <= gy <= b:
+            return goal
     if isinstance(goal, np.ndarray):
         if goal.shape != (2,):
             raise InvalidInput("goal", goal, f"expected shape (2,), got {goal.shape}")
@@ -178,6 +184,8 @@ def _goal(goal: Any) -> tuple[float, float] | None:
 
 def _points(field: str, value: Any, bound: float) -> np.ndarray:
     """An (N, 2) float array of reals with |.| <= bound; N = 0 for an empty input."""
+    if type(value) is np.ndarray and value.dtype is _FLOAT64 and value.ndim == 2 and value.shape[1] == 2:
+        return value  # the common case first (its bound is checked with the distances)
     if isinstance(value, np.ndarray):
         arr = value
         if arr.dtype.kind not in "fiu":
