@@ -14,8 +14,9 @@ once and then times the batches it is asked for:
 
 * ``compiled``: this checkout, ``BSC_QP_KERNELS=auto`` (the core's C kernels when built);
 * ``numpy``: this checkout, ``BSC_QP_KERNELS=numpy`` (the numpy references);
-* ``old``: the ``--against DIR`` checkout on ``PYTHONPATH=DIR`` (e.g. main before issue 19:
-  ``git -C /work/main archive d9eac28 | tar -x -C /tmp/main_d9eac28``).
+* ``old``: another version of the code on its own ``PYTHONPATH``: ``--against REV`` is a folder holding a
+  checkout, or a git revision of this repository, which is extracted to a temporary folder (``git archive``;
+  e.g. ``--against d9eac28``, main before issue 19's work).
 
 Timing: ``--batches`` interleaved rounds; in each, every (input set, worker, controller) runs one batch of
 ``--ticks`` ticks, in an order rotated from round to round, so background load hits all of them alike. A batch's
@@ -27,7 +28,7 @@ differ, and records whether the other checkout's commands are the same.
 
 It also prints (and stores, top rows) a cProfile of this checkout's QP tick on ``scan180``.
 
-    python benchmarks/bench_tick.py [--ticks 1000] [--batches 9] [--against DIR] [--out FILE]
+    python benchmarks/bench_tick.py [--ticks 1000] [--batches 9] [--against REV_OR_DIR] [--out FILE]
 
 Writes ``out/benchmarks/bench_tick.json`` (``--out`` to change; the committed numbers are
 ``benchmarks/results/bench_tick.json``); the file records the command that made it.
@@ -255,11 +256,32 @@ def profile_top(ticks: list[Tick], rows: int = 14) -> tuple[str, list[dict[str, 
     return out.getvalue(), top
 
 
+def checkout(rev_or_dir: str, into: Path) -> Path:
+    """A folder holding that version of the code: the folder itself, or the git revision extracted into ``into``."""
+    if Path(rev_or_dir).is_dir():
+        return Path(rev_or_dir).resolve()
+    into.mkdir(parents=True)
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev_or_dir], capture_output=True, check=False)
+    if archive.returncode:
+        raise SystemExit(f"--against {rev_or_dir}: neither a folder nor a git revision ({archive.stderr.decode()})")
+    subprocess.run(["tar", "-x", "-C", str(into)], input=archive.stdout, check=True)
+    return into
+
+
+def describe(package: str, against: str | None) -> str:
+    """Where a worker's bsc_qp came from, for the record: this checkout, a folder, or an extracted revision."""
+    path = Path(package).resolve()
+    if path.is_relative_to(ROOT):
+        return f"this checkout ({path.relative_to(ROOT)})"
+    return f"git archive {against}" if against is not None and not Path(against).is_dir() else str(path)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ticks", type=int, default=1000, help="ticks per batch")
     ap.add_argument("--batches", type=int, default=9, help="interleaved rounds")
-    ap.add_argument("--against", type=Path, default=None, help="another checkout to time (PYTHONPATH=DIR)")
+    ap.add_argument("--against", default=None,
+                    help="another version to time: a folder with a checkout, or a git revision of this repository")
     ap.add_argument("--out", type=Path, default=OUT / "bench_tick.json", help="result file")
     ap.add_argument("--worker", type=Path, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -274,7 +296,7 @@ def main() -> None:
         inputs.write_bytes(pickle.dumps({k: [to_plain(t) for t in v] for k, v in sets.items()}))
         workers = [Worker("compiled", ROOT, "auto", inputs), Worker("numpy", ROOT, "numpy", inputs)]
         if args.against is not None:
-            workers.append(Worker("old", args.against.resolve(), None, inputs))
+            workers.append(Worker("old", checkout(args.against, Path(tmp) / "old"), None, inputs))
         jobs = [(s, w, c) for s in SETS for w in workers for c in w.controllers]
         batches: dict[str, list[dict[str, Any]]] = {}
         digests: dict[str, set[str]] = {}
@@ -329,10 +351,10 @@ def main() -> None:
         + [f"--out {args.out}"])
     meta = {"python": platform.python_version(), "machine": platform.machine(), "cpus": os.cpu_count(),
             "rounds": args.batches, "ticks_per_batch": args.ticks, "scan_points_mean": round(mean_points, 1),
-            "robot": "turtlebot2", "backend": "daqp", "against": None if args.against is None else str(args.against),
+            "robot": "turtlebot2", "backend": "daqp", "against": args.against,
             "load_avg_1min_at_end": round(os.getloadavg()[0], 2),
             "load": "shared 2-core machine (other sessions running): quietest batch quoted, with the spread",
-            "workers": {w.name: w.package for w in workers}}
+            "workers": {w.name: describe(w.package, args.against) for w in workers}}
     result = {"command": command, "meta": meta, "results": rows, "ratios": ratios,
               "same_commands_as_compiled": same, "profile_qp_scan180": top}
     args.out.parent.mkdir(parents=True, exist_ok=True)
