@@ -15,7 +15,7 @@ from test_study_fakes import fake_episode, fake_operators
 
 from bsc_qp.cli import build_parser, main
 from bsc_qp.study.design import STUDIES, STUDIES_DIR, VALIDATION_CONDITIONS, shipped_study
-from bsc_qp.study.store import read_rows
+from bsc_qp.study.store import environment, read_rows
 from bsc_qp.study.sweep import (
     SweepFileError,
     load_study,
@@ -120,13 +120,21 @@ def test_committed_studies_are_planned_by_their_shipped_files() -> None:
         assert meta["seed"] == sweep.seed_base and meta["operators"] == [first[k] for k in sorted(first)], folder
 
 
+def _recorded_environment(folder: Path) -> dict | None:
+    """The environment a folder's metadata records for its runs (None: none recorded, as in the committed ones)."""
+    meta = json.loads((folder / "operators.json").read_text())
+    return next(iter(meta.values())).get("environment")
+
+
 def _compare(new_rows: list[dict], folder: Path) -> tuple[int, int]:
-    """Every column of the committed file but wall time / path file: equal, or (floats) within RTOL / ATOL.
+    """Every column of the committed file but wall time / path file: bit for bit where the folder records this
+    machine's environment (:func:`bsc_qp.study.store.environment`), else equal or (floats) within RTOL / ATOL.
 
     Returns:
         (values compared, values not bit-identical).
     """
     header, old = _committed_rows(folder)
+    exact = _recorded_environment(folder) == environment()
     assert new_rows
     n = inexact = 0
     for r in new_rows:
@@ -139,6 +147,7 @@ def _compare(new_rows: list[dict], folder: Path) -> tuple[int, int]:
             n += 1
             if a == b or (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b)):
                 continue
+            assert not exact, f"{folder.name} {key} {col}: rerun {a!r}, recorded {b!r} in the same environment"
             assert isinstance(a, float) and isinstance(b, float) and math.isclose(a, b, rel_tol=RTOL, abs_tol=ATOL), (
                 f"{folder.name} {key} {col}: rerun {a!r}, committed {b!r}")
             inexact += 1
@@ -321,3 +330,20 @@ def test_a_study_file_runs_as_a_sweep_too(tmp_path, capsys) -> None:
     # a study folder refuses to take a sweep's runs, and the other way round
     with pytest.raises(ValueError, match="holds the runs of the sweep 'validation'"):
         run_sweep(sweep, tmp_path / "v", episode_fn=fake_episode, operators_fn=fake_operators, report="study")
+
+
+def test_a_study_records_its_environment_and_a_rerun_in_it_is_bit_identical(tmp_path) -> None:
+    """A new study folder records numpy's version and CPU features; rerunning its runs in that environment must give
+    every value bit for bit (the tolerance is only for folders made elsewhere or before the record existed)."""
+    first, again = tmp_path / "a", tmp_path / "b"
+    args = ["study", "validation", "--controllers", "qp", "--operators", "1", "--replicates", "1", "--no-progress"]
+    assert main([*args, "--out", str(first)]) == 0
+    assert _recorded_environment(first) == environment()
+    assert environment()["numpy"] and isinstance(environment()["cpu_features"], list)
+    from bsc_qp.study.runner import execute_runs
+
+    specs = [s for s in plan_sweep(load_study("validation", controllers=["qp"], n_operators=1, replicates=1))
+             if s.condition.name in {"delay_0.5", "manual"}]
+    execute_runs(specs, again, save_paths=False)
+    n, inexact = _compare(read_rows(again / "runs.csv"), first)
+    assert n > 0 and inexact == 0

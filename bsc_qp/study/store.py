@@ -348,6 +348,20 @@ def append_row(csv_path: str | os.PathLike[str], row: Mapping[str, Any]) -> None
         os.fsync(fh.fileno())
 
 
+def environment() -> dict[str, Any]:
+    """What decides the last bits of a run's floats: the numpy version and the CPU features its dispatch uses.
+
+    A study or sweep folder records it in its metadata file (``sweep.json`` / the study's ``operators.json``
+    entry, key ``environment``), so a rerun can demand bit-identical rows where the environment matches and a
+    stated tolerance where it does not (numpy's SIMD kernels differ between CPUs in the last bit).
+    """
+    try:
+        from numpy._core._multiarray_umath import __cpu_features__ as feats
+    except ImportError:  # numpy < 2
+        from numpy.core._multiarray_umath import __cpu_features__ as feats  # type: ignore[no-redef]
+    return {"numpy": np.__version__, "cpu_features": sorted(k for k, v in feats.items() if v)}
+
+
 def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> None:
     """Write ``data`` to ``path`` atomically, creating its folder (the simulator's one atomic writer)."""
     from ..sim.files import write_bytes_atomic as write

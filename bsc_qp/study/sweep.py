@@ -796,18 +796,20 @@ def _operator_record(params: Any) -> Any:
 
 def _write_metadata(out: Path, sweep: Sweep, specs: Sequence[RunSpec], command: str, study: bool) -> None:
     """The folder's metadata file: a study's entry in ``operators.json`` (seed, each operator's parameters on its
-    first run, the command that plans the runs), or a sweep's ``sweep.json`` (the checked sweep)."""
-    from .store import write_json_atomic
+    first run, the command that plans the runs), or a sweep's ``sweep.json`` (the checked sweep); both record the
+    :func:`~bsc_qp.study.store.environment` the runs are made in."""
+    from .store import environment, write_json_atomic
 
     if not study:
-        write_json_atomic(out / "sweep.json", sweep.to_json())
+        write_json_atomic(out / "sweep.json", {**sweep.to_json(), "environment": environment()})
         return
     path = out / "operators.json"
     everything = json.loads(path.read_text()) if path.exists() else {}
     first: dict[int, Any] = {}
     for s in specs:
         first.setdefault(s.operator, _operator_record(s.operator_params))
-    everything[sweep.name] = {"seed": sweep.seed_base, "operators": [first[k] for k in sorted(first)]}
+    everything[sweep.name] = {"seed": sweep.seed_base, "operators": [first[k] for k in sorted(first)],
+                              "environment": environment()}
     if command:
         everything[sweep.name]["command"] = command
     write_json_atomic(path, everything)

@@ -97,14 +97,10 @@ CASES: list[tuple[str, dict[str, Any]]] = [
 
 
 def environment() -> dict[str, Any]:
-    """numpy version and the CPU features its dispatch uses on this machine."""
-    import numpy as np
+    """numpy version and the CPU features its dispatch uses on this machine (what study folders record too)."""
+    from bsc_qp.study.store import environment as study_environment
 
-    try:
-        from numpy._core._multiarray_umath import __cpu_features__ as feats
-    except ImportError:  # numpy < 2
-        from numpy.core._multiarray_umath import __cpu_features__ as feats
-    return {"numpy": np.__version__, "cpu_features": sorted(k for k, v in feats.items() if v)}
+    return study_environment()
 
 
 def record_dict(kwargs: dict[str, Any]) -> dict[str, Any]:
