@@ -64,6 +64,7 @@ __all__ = ["BlendedQPController", "QPProblem"]
 
 _ACTIVE_TOL = 1e-7  # a row is reported active when h - G x <= this
 _ROW_TOL = 1e-6  # an answer that breaks a row by more than this is a solver failure
+_FLOAT64 = np.dtype(np.float64)
 
 
 class BlendedQPController(SharedController):
@@ -260,8 +261,11 @@ class BlendedQPController(SharedController):
         indices of the active rows but the slack's sign row). The compiled kernel decides where no gap lies near
         a threshold (its docstring has the bound); otherwise numpy's gaps h - G x decide."""
         qp = self._qp
-        if self._kernels is not None and x.dtype == np.float64 and x.shape == (4,) and x.flags.c_contiguous:
-            decided = self._kernels.row_checks(qp.G, qp.h, x, qp.slack_row, _ACTIVE_TOL, -_ROW_TOL)
+        if self._kernels is not None and x.dtype is _FLOAT64:
+            try:
+                decided = self._kernels.row_checks(qp.G, qp.h, x, qp.slack_row, _ACTIVE_TOL, -_ROW_TOL)
+            except ValueError:  # an answer that is not 4 contiguous float64 (a user's backend): numpy's way
+                decided = None
             if decided is not None:
                 return decided
         gap = (qp.h - qp.G @ x).tolist()  # short: a Python loop beats more numpy calls
@@ -294,7 +298,7 @@ class BlendedQPController(SharedController):
             return self._brake_result(ctx, "solver_inaccurate", why, t_solve, stages)
         if u is None:  # a differential drive: the common case in scalars, the same test as is_within_limits
             pv, pw = u_prev.tolist()
-            if isinstance(robot, DifferentialDrive) and robot.within_limits_vw(v, w, pv, pw, dt, 1e-12):
+            if isinstance(robot, DifferentialDrive) and robot.within_limits_vw(v, w, pv, pw, ctx.accel_step, 1e-12):
                 command = Twist(v, w, 0.0)  # = robot.u_to_twist(np.array([v, w]))
             else:
                 u = np.array([v, w])

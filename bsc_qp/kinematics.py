@@ -389,13 +389,16 @@ class DifferentialDrive(RobotModel):
     def is_within_limits(self, u: np.ndarray, u_prev: np.ndarray | None, dt: float, tol: float = 1e-9) -> bool:
         if u_prev is None:
             return self._limits_ok(float(u[0]), float(u[1]), tol)
-        return self.within_limits_vw(float(u[0]), float(u[1]), float(u_prev[0]), float(u_prev[1]), dt, tol)
+        return self.within_limits_vw(float(u[0]), float(u[1]), float(u_prev[0]), float(u_prev[1]),
+                                     self.accel_step(dt), tol)
 
-    def within_limits_vw(self, v: float, w: float, pv: float, pw: float, dt: float, tol: float = 1e-9) -> bool:
-        """:meth:`is_within_limits` of the command (v [m/s], w [rad/s]) after (pv, pw) over ``dt`` [s], in scalars."""
+    def within_limits_vw(self, v: float, w: float, pv: float, pw: float, step: tuple[float, ...],
+                         tol: float = 1e-9) -> bool:
+        """:meth:`is_within_limits` of the command (v [m/s], w [rad/s]) after (pv, pw), in scalars; ``step`` is
+        the tick's :meth:`accel_step` (a controller has it computed once per tick)."""
         if not self._limits_ok(v, w, tol):
             return False
-        av, aw = self.accel_step(dt)
+        av, aw = step
         return abs(v - pv) <= av + tol and abs(w - pw) <= aw + tol
 
     def saturate(self, u: np.ndarray, u_prev: np.ndarray, dt: float) -> np.ndarray:
