@@ -88,6 +88,7 @@ class Episode:
         success: The finish rule was met.
         end_t: Simulated time at the end of the last tick [s].
         profile: Wall time [s] per stage (keys :data:`PROFILE_STAGES`).
+        setup_s: Wall time of building the episode [s] (its own time is this plus the sum of ``profile``).
     """
 
     def __init__(
@@ -105,6 +106,7 @@ class Episode:
         observers: Sequence[Callable[[TickFrame], None]] = (),
         pose_filter: Any = None,
     ) -> None:
+        setup_t0 = time.perf_counter()
         recipe = None if callable(controller) and not isinstance(controller, (str, Recipe)) else parse(controller)
         number("control_hz", control_hz, minimum=0.0, strict=True, unit="Hz")
         number("physics_hz", physics_hz, minimum=0.0, strict=True, unit="Hz")
@@ -175,6 +177,7 @@ class Episode:
         self.end_t = 0.0
         self._prev_xy = (scen.start.x, scen.start.y)
         self._wall_t0 = time.perf_counter()
+        self.setup_s = self._wall_t0 - setup_t0
 
     @property
     def finished(self) -> bool:
@@ -183,12 +186,18 @@ class Episode:
 
     def tick(self) -> Tick:
         """Run one control tick (sense, operator, agent, controller, physics, finish rule) and record it."""
+        return self._tick(None, None)
+
+    def _tick(self, true_pose: Pose2D | None, cast: np.ndarray | None) -> Tick:
+        """:meth:`tick`; a lockstep batch (:mod:`bsc_qp.sim.batch`) passes the true pose it read and this
+        pose's noise-free ray cast [m] (one kernel call for the batch), else both are None."""
         clock = time.perf_counter
         k, dt, world = self.k, self.dt, self.world
         t = k * dt
         t0 = clock()
-        true_pose = world.robot_pose()
-        ranges = self.laser.ranges(true_pose, self._rng_scan)
+        if true_pose is None:
+            true_pose = world.robot_pose()
+        ranges = self.laser.ranges(true_pose, self._rng_scan, cast)
         scan = self.laser.points_from_ranges(ranges)
         scan_velocity = self.laser.point_velocities(true_pose, scan)  # people move: what a tracker would give
         t1 = clock()

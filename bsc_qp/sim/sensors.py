@@ -35,7 +35,7 @@ from . import kernels
 from .disturbances import GyroBiasDrift, OdometryDrift
 from .world import World
 
-__all__ = ["ScannerConfig", "LaserScanner", "Odometry", "point_velocities"]
+__all__ = ["BatchCast", "ScannerConfig", "LaserScanner", "Odometry", "point_velocities"]
 
 
 @dataclass(frozen=True)
@@ -110,12 +110,27 @@ class LaserScanner:
         self._circles = np.ascontiguousarray(np.column_stack((self._circ_c, self._circ_r2)).reshape(-1, 3))
         self._people = np.zeros((len(world.people), 3))
         self._people[:, 2] = world.people_radius_m**2 if len(world.people) else 0.0
+        #: Scanners with equal keys can share one batched kernel call (:class:`BatchCast`): the same beams;
+        #: None when the compiled cast does not run (numpy references, pymunk backend).
+        self.batch_key: bytes | None = None
+        if self._kernels is not None:
+            self.batch_key = self._beam_x.tobytes() + self._beam_y.tobytes()
 
-    def ranges(self, pose: Pose2D, rng: np.random.Generator | None = None) -> np.ndarray:
-        """Range per beam [m] (``inf`` for no hit), noise added when ``rng`` is given."""
+    def ranges(
+        self, pose: Pose2D, rng: np.random.Generator | None = None, cast: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Range per beam [m] (``inf`` for no hit), noise added when ``rng`` is given.
+
+        Args:
+            pose: Scanner pose (map frame).
+            rng: Generator of the range noise (None: no noise).
+            cast: This pose's noise-free cast [m] when it was already computed (a lockstep batch casts many
+                scanners in one kernel call, :class:`BatchCast`; only with :attr:`batch_key` set); it is
+                written to.
+        """
         c = self.config
         if self._kernels is not None:  # the cast, the noise's sum and the range cut compiled (the same floats)
-            r = self._ranges_compiled(pose)
+            r = self._ranges_compiled(pose) if cast is None else cast
             noise = None
             if rng is not None and c.range_noise_m > 0.0:
                 noise = rng.normal(0.0, c.range_noise_m, size=r.shape)
@@ -203,12 +218,16 @@ class LaserScanner:
         if k is None:
             return self._ranges_numpy(pose)
         out = np.empty(len(self._beam_x))
+        k.ray_cast(out, np.array((pose.x, pose.y)), np.array((math.cos(pose.theta), math.sin(pose.theta))),
+                   self._beam_x, self._beam_y, self._faces, None, self._circles, None, self._people_rows(), None)
+        return out
+
+    def _people_rows(self) -> np.ndarray:
+        """The people's rows (cx, cy, r**2) of the compiled cast, positions refreshed from the world."""
         people = self._people
         if len(people):
             people[:, :2] = self.world.people_positions()
-        k.ray_cast(out, np.array((pose.x, pose.y)), np.array((math.cos(pose.theta), math.sin(pose.theta))),
-                   self._beam_x, self._beam_y, self._faces, None, self._circles, None, people, None)
-        return out
+        return people
 
     def _ranges_pymunk(self, pose: Pose2D) -> np.ndarray:
         rmax = self.config.max_range_m
@@ -219,6 +238,51 @@ class LaserScanner:
             info = query((pose.x, pose.y), (pose.x + rmax * dx, pose.y + rmax * dy), 0.0, self._filter)
             if info is not None:
                 out[i] = info.alpha * rmax
+        return out
+
+
+def _offsets(counts: list[int]) -> np.ndarray:
+    """Offsets (B + 1, int64) of a ragged batch input with these row counts."""
+    return np.concatenate(([0], np.cumsum(counts, dtype=np.int64))).astype(np.int64)
+
+
+class BatchCast:
+    """The noise-free ray casts of several scanners with the same :attr:`LaserScanner.batch_key` in one
+    compiled call (the kernel's batch form, ``bsc_qp/sim/_kernels.c``: each episode's floats are those of its
+    own :meth:`LaserScanner.ranges` call, tested).
+
+    The static rows (wall faces, circles) are stacked once, here; the people's rows are refreshed per call.
+
+    Args:
+        scanners: At least one scanner, all with the same non-None ``batch_key``.
+
+    Raises:
+        ValueError: No scanner, or one whose key differs (another beam set, or no compiled cast).
+    """
+
+    def __init__(self, scanners: list[LaserScanner]) -> None:
+        if not scanners or scanners[0].batch_key is None or any(s.batch_key != scanners[0].batch_key
+                                                                 for s in scanners):
+            raise ValueError("BatchCast needs scanners with one compiled beam set (equal batch_key, not None)")
+        self.scanners = scanners
+        self._k = scanners[0]._kernels
+        self._faces = np.ascontiguousarray(np.vstack([s._faces for s in scanners]))
+        self._face_off = _offsets([len(s._faces) for s in scanners])
+        self._circles = np.ascontiguousarray(np.vstack([s._circles for s in scanners]))
+        self._circle_off = _offsets([len(s._circles) for s in scanners])
+        self._people_off = _offsets([len(s._people) for s in scanners])
+
+    def __call__(self, poses: list[Pose2D]) -> np.ndarray:
+        """Casts (B, beams) [m] (inf: no hit) from one pose per scanner (map frame); a new array per call."""
+        k = self._k
+        assert k is not None  # batch_key is set only with the compiled cast
+        xy = np.array([(p.x, p.y) for p in poses])
+        cs = np.array([(math.cos(p.theta), math.sin(p.theta)) for p in poses])  # math, as the single cast
+        people = np.ascontiguousarray(np.vstack([s._people_rows() for s in self.scanners]))
+        first = self.scanners[0]
+        out = np.empty((len(self.scanners), len(first._beam_x)))
+        k.ray_cast(out, xy, cs, first._beam_x, first._beam_y, self._faces, self._face_off, self._circles,
+                   self._circle_off, people, self._people_off)
         return out
 
 

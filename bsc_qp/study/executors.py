@@ -7,6 +7,13 @@ writes the row (resumable store, progress bar) and ``fail(spec, message)`` recor
 not be executed (its worker died too often). The executor never writes files itself, so the store,
 the resume rule and the SIGTERM handling stay in one place (the runner).
 
+Batches. A work function with a ``batch(specs)`` method and a ``batch_size`` above 1
+(:class:`bsc_qp.study.runner.RunWork` for the simulator's own episodes) gets chunks: this process
+runs ``todo`` through ``batch``, the pool's tasks are chunks of up to ``batch_size`` runs (fewer near
+the end), and every Dask chunk is run by ``batch``; each chunk's episodes advance in lockstep
+(:mod:`bsc_qp.sim.batch`). A run that raises is still its own error row; a worker that dies takes its
+whole chunk with it, and those runs are rerun one at a time as below.
+
 * ``"local"`` (:class:`LocalExecutor`): the study runner's own process pool (``jobs`` workers), or
   the calling process for ``jobs == 1``; a dead worker's runs are rerun one at a time and a run in
   flight at :data:`MAX_WORKER_KILLS` deaths is recorded as an error.
@@ -199,45 +206,55 @@ class LocalExecutor(Executor):
 
     def run(self, todo: Sequence[RunSpec], work: WorkFn, finish: FinishFn, fail: FailFn) -> None:
         if self.jobs <= 1 or len(todo) <= 1:
-            for spec in todo:
-                finish(*work(spec))
+            batch = getattr(work, "batch", None)
+            if callable(batch) and _batch_size(work) > 1:  # lockstep batches, each row as its run ends
+                for result in batch(todo):
+                    finish(*result)
+            else:
+                for spec in todo:
+                    finish(*work(spec))
         else:
             self._run_pool(todo, work, finish, fail)
 
     def _run_pool(self, todo: Sequence[RunSpec], work: WorkFn, finish: FinishFn, fail: FailFn) -> None:
         jobs = self.jobs
+        size = _batch_size(work)
         queue: deque[RunSpec] = deque(todo)
         suspects: deque[RunSpec] = deque()  # in flight when a worker died: rerun one at a time
         strikes: dict[tuple, int] = {}
-        pending: dict[Future, RunSpec] = {}
+        pending: dict[Future, list[RunSpec]] = {}
         lost: list[RunSpec] = []  # in flight in the pool that just broke
         pool = _new_pool(jobs)
 
-        def submit(spec: RunSpec) -> None:
+        def submit(specs: list[RunSpec]) -> None:
             try:
-                pending[pool.submit(work, spec)] = spec
+                pending[pool.submit(_run_chunk, work, specs)] = specs
             except BrokenProcessPool:
-                lost.append(spec)
+                lost.extend(specs)
 
-        def collect(fut: Future, spec: RunSpec) -> None:
+        def collect(fut: Future, specs: list[RunSpec]) -> None:
             try:
-                _, row, path = fut.result()
+                results = fut.result()
             except BrokenProcessPool:
-                lost.append(spec)
+                lost.extend(specs)
                 return
             except Exception as exc:  # noqa: BLE001 - e.g. the result could not be pickled
-                fail(spec, f"worker failed: {type(exc).__name__}: {exc}")
+                for spec in specs:
+                    fail(spec, f"worker failed: {type(exc).__name__}: {exc}")
                 return
-            finish(spec, row, path)
+            for spec, (_, row, path) in zip(specs, results, strict=True):
+                finish(spec, row, path)
 
         try:
             while queue or suspects or pending:
                 if not pending and suspects:
-                    submit(suspects.popleft())  # alone in the pool
+                    submit([suspects.popleft()])  # alone in the pool
                 elif not suspects:
-                    # Keep a bounded number of tasks in flight so an interrupt cancels little work.
+                    # Keep a bounded number of tasks in flight so an interrupt cancels little work; a task is
+                    # one lockstep batch, shorter near the end so the workers finish close together.
                     while queue and len(pending) < 2 * jobs and not lost:
-                        submit(queue.popleft())
+                        k = max(1, min(size, len(queue) // (CHUNKS_PER_WORKER * jobs)))
+                        submit([queue.popleft() for _ in range(k)])
                 if pending:
                     done, _ = wait(pending, return_when=FIRST_COMPLETED)
                     for fut in done:
@@ -246,11 +263,11 @@ class LocalExecutor(Executor):
                     # A worker died: the pool is broken and every future still pending fails with it;
                     # keep the results that made it back, rerun the rest on a new pool.
                     wait(pending, timeout=60.0)
-                    for fut, spec in list(pending.items()):
+                    for fut, specs in list(pending.items()):
                         if fut.done():
-                            collect(fut, spec)
+                            collect(fut, specs)
                         else:
-                            lost.append(spec)
+                            lost.extend(specs)
                     pending.clear()
                     _kill_pool(pool)
                     for spec in lost:
@@ -276,8 +293,20 @@ class LocalExecutor(Executor):
 # dask: an existing dask.distributed scheduler
 
 
+def _batch_size(work: WorkFn) -> int:
+    """Runs per lockstep batch of a work function (its ``batch_size``, e.g.
+    :class:`bsc_qp.study.runner.RunWork`'s), 1 for a plain function."""
+    size = getattr(work, "batch_size", 1)
+    return size if isinstance(size, int) and size >= 1 else 1
+
+
 def _run_chunk(work: WorkFn, specs: list[RunSpec]) -> list[tuple[RunSpec, dict[str, Any], dict[str, Any] | None]]:
-    """Executed on a Dask worker: the chunk's runs one after the other (``work`` never raises ``Exception``)."""
+    """Executed in a pool or Dask worker: the chunk's runs in order, as lockstep batches when ``work`` has a
+    ``batch(specs)`` method (:class:`bsc_qp.study.runner.RunWork`), else one after the other (``work`` never
+    raises ``Exception``)."""
+    batch = getattr(work, "batch", None)
+    if callable(batch) and len(specs) > 1:
+        return list(batch(specs))
     return [work(spec) for spec in specs]
 
 

@@ -31,7 +31,6 @@ workers (on a cluster: cancels the study's pending chunks) and raises
 from __future__ import annotations
 
 import contextlib
-import functools
 import math
 import os
 import signal
@@ -39,7 +38,7 @@ import sys
 import threading
 import time
 import traceback
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -51,6 +50,7 @@ __all__ = [
     "EpisodeFn",
     "ExecutorError",
     "MAX_WORKER_KILLS",
+    "RunWork",
     "StudyTerminated",
     "execute_runs",
     "run_one",
@@ -118,42 +118,149 @@ def run_one(spec: RunSpec, episode_fn: EpisodeFn | None = None) -> tuple[dict[st
         ``(row, path)``: the CSV row without ``path_file``, and ``{"t", "x", "y", "geometry"}``
         or None when the episode raised or recorded no series.
     """
-    row = _condition_columns(spec)
     start = time.perf_counter()
     try:
         fn = episode_fn if episode_fn is not None else _default_episode_fn()
-        record = fn(
-            spec.scenario,
-            spec.controller,
-            operator=spec.operator_params,
-            disturbance=make_disturbance(spec.condition),
-            seed=spec.seed,
-            record_series=True,
-        )
-        metrics = dict(record.metrics)
-        for key in METRIC_KEYS:
-            row[key] = _metric_value(key, metrics.get(key))
-        row["error"] = ""
-        series = getattr(record, "series", None) or {}
-        path = None
-        if "x" in series and "y" in series:
-            t = series.get("t", range(len(series["x"])))
-            path = {"t": t, "x": series["x"], "y": series["y"], "geometry": getattr(record, "geometry", {})}
+        record = fn(spec.scenario, spec.controller, **_episode_kwargs(spec))
+        row, path = _record_row(spec, record)
     except Exception as exc:  # noqa: BLE001 - one bad run must not stop the study
-        for key in METRIC_KEYS:
-            row[key] = None
-        row["success"] = False
-        tb = traceback.extract_tb(exc.__traceback__)
-        where = f" at {tb[-1].filename.rsplit('/', 1)[-1]}:{tb[-1].lineno}" if tb else ""
-        row["error"] = f"{type(exc).__name__}: {exc}{where}"
-        path = None
+        row, path = _error_row(spec, exc), None
     row["wall_s"] = time.perf_counter() - start
     return row, path
+
+
+def _episode_kwargs(spec: RunSpec) -> dict[str, Any]:
+    """The episode function's keyword arguments of a run (scenario and controller are passed first)."""
+    return {"operator": spec.operator_params, "disturbance": make_disturbance(spec.condition), "seed": spec.seed,
+            "record_series": True}
+
+
+def _record_row(spec: RunSpec, record: Any) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """A finished episode's CSV row (without ``wall_s`` and ``path_file``) and its path (or None)."""
+    row = _condition_columns(spec)
+    metrics = dict(record.metrics)
+    for key in METRIC_KEYS:
+        row[key] = _metric_value(key, metrics.get(key))
+    row["error"] = ""
+    series = getattr(record, "series", None) or {}
+    path = None
+    if "x" in series and "y" in series:
+        t = series.get("t", range(len(series["x"])))
+        path = {"t": t, "x": series["x"], "y": series["y"], "geometry": getattr(record, "geometry", {})}
+    return row, path
+
+
+def _error_row(spec: RunSpec, exc: BaseException) -> dict[str, Any]:
+    """The row of a run whose episode raised (NaN metrics, the error and where it was raised)."""
+    row = _condition_columns(spec)
+    for key in METRIC_KEYS:
+        row[key] = None
+    row["success"] = False
+    tb = traceback.extract_tb(exc.__traceback__)
+    where = f" at {tb[-1].filename.rsplit('/', 1)[-1]}:{tb[-1].lineno}" if tb else ""
+    row["error"] = f"{type(exc).__name__}: {exc}{where}"
+    return row
 
 
 def _worker(spec: RunSpec, episode_fn: EpisodeFn | None) -> tuple[RunSpec, dict[str, Any], dict[str, Any] | None]:
     row, path = run_one(spec, episode_fn)
     return spec, row, path
+
+
+def _simulator_scenarios(episode_fn: EpisodeFn | None) -> Mapping[str, Any] | None:
+    """How the simulator's own episode function names scenarios, when ``episode_fn`` is it (None: built-in
+    names as they are; a sweep's scenario-mapping wrapper without an inner function: its mapping, label ->
+    loaded scenario), else None (another function: its runs go one by one)."""
+    if episode_fn is None:
+        return {}
+    scenarios = getattr(episode_fn, "scenarios", None)
+    if isinstance(scenarios, Mapping) and getattr(episode_fn, "episode_fn", False) is None:
+        return scenarios
+    return None
+
+
+class RunWork:
+    """The work function of a study: ``work(spec)`` runs one run; ``work.batch(specs)`` runs a chunk.
+
+    Picklable (it goes to the pool's workers and the Dask workers). With the simulator's own episodes
+    (``episode_fn`` None, or a sweep's scenario wrapper of them) a chunk runs as lockstep batches of
+    ``batch_size`` episodes (:mod:`bsc_qp.sim.batch`); with any other episode function, and with
+    ``batch_size == 1``, one run after the other. The rows are the same either way, wall time aside.
+
+    Args:
+        episode_fn: ``run_episode``-compatible function; None: the simulator's.
+        batch_size: Episodes per lockstep batch (>= 1); default ``BSC_QP_BATCH``, else 1
+            (:func:`bsc_qp.sim.batch.batch_size`, read in the calling process).
+
+    Attributes:
+        batch_size: Episodes per lockstep batch; 1 when the runs cannot be batched (executors send single runs).
+    """
+
+    def __init__(self, episode_fn: EpisodeFn | None = None, batch_size: int | None = None) -> None:
+        self.episode_fn = episode_fn
+        self._scenarios = _simulator_scenarios(episode_fn)
+        if batch_size is None:
+            from bsc_qp.sim.batch import batch_size as from_env  # lazy: the study works against the contract
+
+            batch_size = from_env() if self._scenarios is not None else 1
+        if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
+            raise ValueError(f"batch_size must be an integer >= 1, got {batch_size!r}")
+        self.batch_size = batch_size if self._scenarios is not None else 1
+
+    def __call__(self, spec: RunSpec) -> tuple[RunSpec, dict[str, Any], dict[str, Any] | None]:
+        return _worker(spec, self.episode_fn)
+
+    def batch(self, specs: Sequence[RunSpec]) -> Iterator[tuple[RunSpec, dict[str, Any], dict[str, Any] | None]]:
+        """Every run of ``specs``, in that order, each yielded as soon as it and the runs before it are done;
+        never raises an ``Exception`` (a raising episode is its own error row, as in :func:`run_one`)."""
+        size = self.batch_size
+        for lo in range(0, len(specs), size):
+            part = specs[lo : lo + size]
+            if len(part) == 1 or self._scenarios is None:
+                yield from (self(spec) for spec in part)
+            else:
+                yield from self._lockstep(part)
+
+    def _lockstep(self, specs: Sequence[RunSpec]) -> Iterator[tuple[RunSpec, dict[str, Any], dict[str, Any] | None]]:
+        from bsc_qp.sim.batch import run_episodes  # lazy: study -> sim only when simulating
+
+        assert self._scenarios is not None
+        done: dict[int, tuple[RunSpec, dict[str, Any], dict[str, Any] | None]] = {}
+        requests: list[dict[str, Any]] = []
+        where: list[int] = []
+        for i, spec in enumerate(specs):
+            start = time.perf_counter()
+            try:
+                kwargs = _episode_kwargs(spec)
+            except Exception as exc:  # noqa: BLE001 - as run_one: a bad condition is this run's error row
+                row = _error_row(spec, exc)
+                row["wall_s"] = time.perf_counter() - start
+                done[i] = (spec, row, None)
+                continue
+            requests.append({"scenario": self._scenarios.get(spec.scenario, spec.scenario),
+                             "controller": spec.controller, **kwargs})
+            where.append(i)
+        nxt = 0
+        for j, outcome in run_episodes(requests):
+            spec = specs[where[j]]
+            start = time.perf_counter()
+            if isinstance(outcome, Exception):
+                row, path = _error_row(spec, outcome), None
+                own = 0.0
+            else:
+                try:
+                    row, path = _record_row(spec, outcome)
+                except Exception as exc:  # noqa: BLE001 - as run_one
+                    row, path = _error_row(spec, exc), None
+                own = float(outcome.timing.get("wall_s", 0.0))
+            row["wall_s"] = own + (time.perf_counter() - start)  # the episode's own time, not the batch's
+            done[where[j]] = (spec, row, path)
+            while nxt in done:
+                yield done.pop(nxt)
+                nxt += 1
+        while nxt in done:
+            yield done.pop(nxt)
+            nxt += 1
 
 
 def _record(out: Path, spec: RunSpec, row: dict[str, Any], path: dict[str, Any] | None, save_paths: bool) -> None:
@@ -334,7 +441,7 @@ def _execute(
             finish(spec, _worker_crash_row(spec, message), None)
 
         try:
-            engine.run(todo, functools.partial(_worker, episode_fn=episode_fn), finish, fail)
+            engine.run(todo, RunWork(episode_fn), finish, fail)
         finally:
             if bar is not None:
                 bar.close()
