@@ -182,9 +182,9 @@ class _ChunkWork:
 def _specs(n: int):
     from test_study_fakes import fake_operators
 
-    from bsc_qp.study.design import plan_validation
+    from bsc_qp.study.sweep import plan_study
 
-    specs = plan_validation(("qp",), 4, 5, fake_operators)[:n]
+    specs = plan_study("validation", ("qp",), 4, 5, fake_operators)[:n]
     assert len({s.seed for s in specs}) == n
     return specs
 

@@ -330,8 +330,36 @@ def _drive() -> list[str]:
     return out + _made_by(rel, command, "Quietest batch, then the spread over batches.")
 
 
+def _batch() -> list[str]:
+    """``bench_batch.json``: per mode the quietest round's CPU time per simulated second, the median and the spread;
+    whether the records equal one-at-a-time's; then the sweep's wall and CPU time per mode."""
+    rel = "bench_batch.json"
+    data, command = _load(rel)
+    what = {"single": "one episode at a time"}
+    out = ["| mode | ms CPU per simulated s, quietest round | median of rounds | spread | records equal "
+           "one at a time |", "|---|---|---|---|---|"]
+    for mode, r in data["modes"].items():
+        c = r["cpu_ms_per_sim_s"]
+        label = what.get(mode, f"lockstep, B = {mode[6:]}" if mode.startswith("batch:") else f"`{mode}`, one at a time")
+        out.append(f"| {label} | {_f(c['quietest'], '.2f')} | {_f(c['median'], '.2f')} | {_f(c['spread'], '.2f')} | "
+                   f"{'yes' if r['records_equal_single'] else 'no (other code)'} |")
+    if data.get("sweep_runs"):
+        out += ["", "| `bsc-qp sweep ... --jobs 1` | wall, quietest [s] | CPU, quietest [s] | spread of CPU | rows "
+                "equal `BSC_QP_BATCH=1`'s |", "|---|---|---|---|---|"]
+        for mode, r in data["sweep_runs"].items():
+            same = "yes" if r["rows_equal_batch_1"] else "no (other code)"
+            out.append(f"| `{mode}` | {_f(r['wall_s']['quietest'])} | {_f(r['cpu_s']['quietest'])} | "
+                       f"{_f(r['cpu_s']['spread'], '.2f')} | {same} |")
+    m = data.get("machine", {})
+    loads = [m.get("load_avg_start", [float("nan")])[0], m.get("load_avg_end", [float("nan")])[0]]
+    return out + _made_by(rel, command, f"{data.get('episodes')} episodes of `{data.get('sweep')}`, "
+                          f"{data.get('rounds')} interleaved rounds; 1-minute load average "
+                          f"{_range(sorted(loads), '.1f')} (start, end) on the 2-core machine.")
+
+
 #: Marker name -> the generated table (lines) with its "Made by" line.
 TABLES: dict[str, Any] = {
+    "batch": _batch,
     "tick-cost": _tick_cost,
     "osqp": _osqp,
     "drift-estimator-cost": _drift_estimator_cost,
