@@ -40,15 +40,20 @@ import shlex
 import statistics
 import sys
 from collections import defaultdict
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from bsc_qp.recipes import parse
-from bsc_qp.study.stats import paired_test
+from bsc_qp.study.stats import count_signs, pair_runs, paired_test
 from bsc_qp.study.store import read_rows
 
 AIDS = {"adaptive law": ("alpha", "adaptive"), "deflection": ("aid", "deflection"), "estimator": ("aid", "estimator")}
 BASELINES = ("linear", "linear-angular", "linear-stop")
+#: Time differences within this band count as tied [s] (one tick of the simulator's default 20 Hz control loop).
+TIE_S = 0.05
 SWEEP_ABOUT = ("`benchmarks/sweeps/ablation_aids.json`: lab, construction, doorway; input delay 0, 1 and 2 s; "
                "gyro-bias drift 0 and 0.3 rad/s; 4 operators; seed base 16000016, never used while building the aids")
 
@@ -58,7 +63,7 @@ def _spec(law: bool, deflection: bool, estimator: bool, base: str = "qp") -> str
     return "+".join([head, *(["deflection"] if deflection else []), *(["estimator"] if estimator else [])])
 
 
-def _key(r: dict[str, Any]) -> tuple:
+def _key(r: Mapping[str, Any]) -> tuple:
     return (r["scenario"], r["condition"], r["operator"], r.get("replicate", 0))
 
 
@@ -110,26 +115,30 @@ def recipe_table(by: dict[str, list[dict[str, Any]]], order: list[str]) -> list[
 
 
 def _paired(by: dict[str, list[dict[str, Any]]], pairs: list[tuple[str, str]], drift: float | None) -> dict:
-    a, b, fin_off, fin_on = [], [], 0, 0
+    """Time with the aid (``on``) against without (``off``), the runs of every (off, on) couple paired by
+    :func:`_key` (:func:`bsc_qp.study.stats.pair_runs`) and pooled into one test."""
+    a, b, fin_off, fin_on = [np.empty(0)], [np.empty(0)], 0, 0
+
+    def runs(spec: str) -> list[dict[str, Any]]:
+        return [r for r in by.get(spec, []) if drift is None or float(r["drift_rad_per_s"]) == drift]
+
     for off, on in pairs:
-        xs = {_key(r): r for r in by.get(off, []) if drift is None or float(r["drift_rad_per_s"]) == drift}
-        ys = {_key(r): r for r in by.get(on, []) if drift is None or float(r["drift_rad_per_s"]) == drift}
-        for k in sorted(set(xs) & set(ys)):
-            a.append(float(xs[k]["time_s"]))
-            b.append(float(ys[k]["time_s"]))
-            fin_off += bool(xs[k]["success"])
-            fin_on += bool(ys[k]["success"])
-    res = paired_test(a, b)
-    d = [y - x for x, y in zip(a, b, strict=True)]
-    return {"n": len(d), "ties": sum(abs(v) < 0.05 for v in d), "faster": sum(v <= -0.05 for v in d),
-            "slower": sum(v >= 0.05 for v in d), "median_diff": res.median_diff, "p": res.p_value,
-            "fin_off": fin_off, "fin_on": fin_on}
+        p = pair_runs(runs(off), runs(on), _key, "time_s")
+        a.append(p.a)
+        b.append(p.b)
+        fin_off += p.finished_a
+        fin_on += p.finished_b
+    xa, xb = np.concatenate(a), np.concatenate(b)
+    res = paired_test(xa, xb)
+    faster, ties, slower = count_signs(xa, xb, tie=TIE_S)
+    return {"n": int(xa.size), "ties": ties, "faster": faster, "slower": slower, "median_diff": res.median_diff,
+            "p": res.p_value, "fin_off": fin_off, "fin_on": fin_on}
 
 
 def effect_table(by: dict[str, list[dict[str, Any]]], rows: list[tuple[str, list[tuple[str, str]]]]) -> list[str]:
     drifts = sorted({float(r["drift_rad_per_s"]) for rs in by.values() for r in rs})
-    lines = ["| aid | drift [rad/s] | pairs | tied (< 0.05 s) | faster / slower with it | median time on - off [s] "
-             "| Wilcoxon p | finished off -> on |", "|---|---|---|---|---|---|---|---|"]
+    lines = [f"| aid | drift [rad/s] | pairs | tied (< {TIE_S:g} s) | faster / slower with it | median time on - off "
+             "[s] | Wilcoxon p | finished off -> on |", "|---|---|---|---|---|---|---|---|"]
     for name, pairs in rows:
         for d in drifts:
             e = _paired(by, pairs, d)

@@ -7,9 +7,9 @@ folder (``bsc-qp sweep benchmarks/sweeps/control.json ...``) and writes one Mark
   runs with no stall (``stalled_s == 0``), runs with no *commanded* stall (``commanded_stall_s == 0``: no
   standstill while the operator kept commanding >= 0.1 m/s), median time, median operator deviation;
 * the same pooled over the control grid, per scenario;
-* paired over (cell, seed) or (operator, replicate) episodes: qp:adaptive against each other controller, two-sided
-  Wilcoxon signed-rank tests (:func:`bsc_qp.study.stats.paired_test`), Holm-corrected over the table; time on the
-  pairs that both finished;
+* paired over (cell, seed) episodes or per operator (:func:`bsc_qp.study.stats.pair_runs`): qp:adaptive against
+  each other controller, two-sided Wilcoxon signed-rank tests (:func:`bsc_qp.study.stats.paired_test`),
+  Holm-corrected over the table (:func:`bsc_qp.study.stats.with_holm`); time on the pairs that both finished;
 * per cell of the grid: the candidate's median time against the fastest baseline with full success and no
   robot-at-fault collision in that cell, and, where the candidate is slower, why, read off the medians of the
   metrics that explain time (path length, longest stall, agent authority).
@@ -30,10 +30,11 @@ import shlex
 import statistics
 import sys
 from collections import defaultdict
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from bsc_qp.study.stats import holm, paired_test
+from bsc_qp.study.stats import pair_runs, with_holm
 from bsc_qp.study.store import read_rows
 
 CANDIDATE = "qp:adaptive"
@@ -74,51 +75,43 @@ def _summary_rows(rows: list[dict[str, Any]], group: str) -> list[str]:
 PAIRED_METRICS = ("time_s", "stalled_s", "commanded_stall_s", "robot_at_fault_collisions", "operator_deviation")
 
 
-def _pair_key(r: dict[str, Any]) -> tuple:
+def _pair_key(r: Mapping[str, Any]) -> tuple:
     return (r["scenario"], r["condition"], r["seed"], r["replicate"])
 
 
+def _operator_key(r: Mapping[str, Any]) -> tuple:
+    return (r["scenario"], r["operator"], r["replicate"])
+
+
 def _paired_rows(rows: list[dict[str, Any]], by_operator: bool) -> list[str]:
-    """Paired tests; ``by_operator``: one pair per (scenario, operator), the means over that operator's paired runs
-    (a study's runs of one operator are not independent, so they are never pooled as separate pairs)."""
-    by = {(r["controller"], _pair_key(r)): r for r in rows if not r["error"]}
-    ours = {k: r for (c, k), r in by.items() if c == CANDIDATE}
+    """Paired tests (:func:`bsc_qp.study.stats.pair_runs`); ``by_operator``: one pair per (scenario, operator), the
+    means over that operator's paired runs (a study's runs of one operator are not independent, so they are never
+    pooled as separate pairs)."""
+    runs: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for r in rows:
+        if not r["error"]:
+            runs[r["controller"]].append(r)
     # a study runs manual once per operator and replicate (its own condition and seed): it pairs by operator
-    manual = {(r["scenario"], r["operator"], r["replicate"]): r for r in rows
-              if not r["error"] and r["controller"] == "manual" and r["condition"] == "manual"}
-    others = [c for c in ORDER if c != CANDIDATE and any(cc == c for cc, _ in by)]
-    tests: list[tuple[str, str, str, Any]] = []
-    for scen in sorted({k[0] for k in ours}):
+    own_manual = [r for r in runs.get("manual", []) if r["condition"] == "manual"]
+    others = [c for c in ORDER if c != CANDIDATE and c in runs]
+    tests: list[dict[str, Any]] = []
+    for scen in sorted({r["scenario"] for r in runs.get(CANDIDATE, [])}):
+        ours = [r for r in runs[CANDIDATE] if r["scenario"] == scen]
         for c in others:
+            theirs, match = (own_manual, _operator_key) if c == "manual" and own_manual else (runs[c], None)
             for m in PAIRED_METRICS:
-                a, b = [], []
-                per_op: dict[Any, tuple[list[float], list[float]]] = defaultdict(lambda: ([], []))
-                for k, r in ours.items():
-                    o = by.get((c, k))
-                    if o is None and c == "manual":
-                        o = manual.get((r["scenario"], r["operator"], r["replicate"]))
-                    if k[0] != scen or o is None:
-                        continue
-                    if m == "time_s" and not (r["success"] and o["success"]):
-                        continue
-                    if by_operator:
-                        per_op[r["operator"]][0].append(float(r[m]))
-                        per_op[r["operator"]][1].append(float(o[m]))
-                    else:
-                        a.append(float(r[m]))
-                        b.append(float(o[m]))
-                for xa, xb in per_op.values():
-                    a.append(statistics.fmean(xa))
-                    b.append(statistics.fmean(xb))
-                if a:
-                    tests.append((scen, c, m, paired_test(a, b)))
-    adj = holm([t[3].p_value for t in tests])
+                pairs = pair_runs(ours, theirs, _pair_key, m, match=match, both_finished=m == "time_s",
+                                  unit="operator" if by_operator else "run")
+                if len(pairs):
+                    res = pairs.test()
+                    tests.append({"scenario": scen, "against": c, "metric": m, "result": res, "p": res.p_value})
     lines = ["| scenario | against | metric | pairs | qp:adaptive median | its median | its - ours (median) | p | "
              "p (Holm) |", "|---|---|---|---|---|---|---|---|---|"]
-    for (scen, c, m, res), ph in zip(tests, adj, strict=True):
-        label = m + (" (both finished)" if m == "time_s" else "")
-        lines.append(f"| {scen} | {c} | {label} | {res.n} | {res.median_a:.3g} | {res.median_b:.3g} | "
-                     f"{res.median_diff:+.3g} | {res.p_value:.2g} | {ph:.2g} |")
+    for t in with_holm(tests):
+        res = t["result"]
+        label = t["metric"] + (" (both finished)" if t["metric"] == "time_s" else "")
+        lines.append(f"| {t['scenario']} | {t['against']} | {label} | {res.n} | {res.median_a:.3g} | "
+                     f"{res.median_b:.3g} | {res.median_diff:+.3g} | {res.p_value:.2g} | {t['p_holm']:.2g} |")
     return lines
 
 

@@ -18,7 +18,7 @@ import warnings
 import zlib
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -34,9 +34,11 @@ __all__ = [
     "PAIRS_ALL",
     "PAIRS_BY_STUDY",
     "PAIRS_FINISHED",
+    "PAIR_UNITS",
     "PAPER_HYPOTHESES",
     "POOLED_SCOPE",
     "PairedResult",
+    "Pairs",
     "PaperHypothesis",
     "SWEEP_STATISTICS",
     "Statistic",
@@ -44,17 +46,20 @@ __all__ = [
     "can_reject",
     "cluster_bootstrap_median_ci",
     "controller_comparisons",
+    "count_signs",
     "describe",
     "exact_signed_rank",
     "holm",
     "hypothesis_label",
     "hypothesis_pairs",
     "min_pairs_to_reject",
+    "pair_runs",
     "paired_test",
     "paper_hypotheses",
     "rank_biserial",
     "stable_seed",
     "summarise",
+    "with_holm",
 ]
 
 #: Significance level of every test (paper Sec. VI: "tested at the 5% significance level").
@@ -260,6 +265,182 @@ def holm(p_values: Sequence[float]) -> list[float]:
     return out.tolist()
 
 
+#: What a pair is in :func:`pair_runs`: two runs, or one operator (the means over that operator's pairs).
+PAIR_UNITS: tuple[str, ...] = ("run", "operator")
+
+Row = Mapping[str, Any]
+
+
+def _value(row: Row, metric: str) -> float:
+    """A run's metric as a float; NaN for a run that raised (pairwise deletion, also for ``success``) or without it."""
+    if row.get("error"):
+        return math.nan
+    v = row.get(metric)  # absent (an older file): unknown
+    try:
+        return float(v) if v is not None else math.nan
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def _finished(row: Row) -> bool:
+    return bool(row["success"]) and not row.get("error")
+
+
+@dataclass(frozen=True, eq=False)
+class Pairs:
+    """Aligned paired values of one metric (:func:`pair_runs`): pair ``i`` is ``(a[i], b[i])``, named ``keys[i]``.
+
+    Attributes:
+        keys: The pairs' keys (unit ``"run"``: the ``key`` of the ``rows_a`` run; unit ``"operator"``: the operator),
+            in order.
+        a: The ``rows_a`` side's values (NaN where the run lacks the metric, and on both sides where a run of
+            the pair raised).
+        b: The ``rows_b`` side's values, same pairing.
+        matched: Run pairs matched, before the ``both_finished`` selection (runs that raised included).
+        finished_a: Of those, pairs whose ``rows_a`` run finished (reached the goal, did not raise).
+        finished_b: Pairs whose ``rows_b`` run finished.
+        finished_both: Pairs whose two runs finished.
+    """
+
+    keys: tuple[Any, ...]
+    a: np.ndarray
+    b: np.ndarray
+    matched: int
+    finished_a: int
+    finished_b: int
+    finished_both: int
+
+    def __len__(self) -> int:
+        """Number of pairs."""
+        return len(self.keys)
+
+    def where(self, keep: Sequence[bool] | np.ndarray) -> Pairs:
+        """The pairs where ``keep`` (one flag a pair) is true, in the same order (the counts stay those given).
+
+        Raises:
+            ValueError: ``keep`` has another length than the pairs.
+        """
+        if len(keep) != len(self.keys):
+            raise ValueError(f"keep has {len(keep)} flags for {len(self.keys)} pairs")
+        idx = [i for i, k in enumerate(keep) if k]
+        return Pairs(tuple(self.keys[i] for i in idx), self.a[idx], self.b[idx], self.matched, self.finished_a,
+                     self.finished_b, self.finished_both)
+
+    def test(self) -> PairedResult:
+        """:func:`paired_test` of the pairs (differences ``b - a``)."""
+        return paired_test(self.a, self.b)
+
+
+def pair_runs(
+    rows_a: Iterable[Row],
+    rows_b: Iterable[Row],
+    key: Callable[[Row], Any],
+    metric: str,
+    *,
+    match: Callable[[Row], Any] | None = None,
+    order: Callable[[Any], Any] | None = None,
+    both_finished: bool = False,
+    unit: Literal["run", "operator"] = "run",
+) -> Pairs:
+    """The one pairing of runs: ``rows_a``'s runs against ``rows_b``'s, aligned on a key (differences ``b - a``).
+
+    A run of ``rows_a`` (one per ``key``; a later row of the same key replaces an earlier one) pairs with the run of
+    ``rows_b`` of the same ``match`` (default ``key``), so several runs of ``rows_a`` may share one of ``rows_b``
+    (a study's manual run pairs with each of that operator's controller runs). A pair with a run that raised is
+    kept with NaN on both sides (pairwise deletion: :func:`paired_test`, the operator means and any mean over a
+    side leave it out; the ``finished_*`` counts count that run unfinished), so callers that leave such rows out
+    beforehand get the same tests.
+
+    Args:
+        rows_a: The baseline side's runs (``runs.csv`` rows).
+        rows_b: The compared side's runs.
+        key: A run's pair key, e.g. ``(scenario, condition, operator, replicate)``.
+        metric: The column paired (``success`` counts 1.0 / 0.0).
+        match: The key ``rows_b``'s runs are found by, applied to both sides (default ``key``).
+        order: Sort key of the pair keys (default their natural order).
+        both_finished: Only the pairs whose two runs finished (reached the goal, did not raise).
+        unit: ``"run"``: a pair per ``rows_a`` run; ``"operator"``: a pair per operator (the ``rows_a`` run's
+            ``operator``, in :func:`~bsc_qp.study.store.operator_sort_key` order), each side the mean over that
+            operator's pairs whose two values are finite (NaN without any). One operator's runs are not independent
+            pairs; their means are.
+
+    Returns:
+        The aligned values.
+
+    Raises:
+        ValueError: Unknown ``unit``.
+    """
+    if unit not in PAIR_UNITS:
+        raise ValueError(f"unknown pair unit {unit!r}; choose from {list(PAIR_UNITS)}")
+    link = key if match is None else match
+    index_a = {key(r): r for r in rows_a}
+    index_b = {link(r): r for r in rows_b}
+    matched = [(k, ra, rb) for k, ra in index_a.items() if (rb := index_b.get(link(ra))) is not None]
+    matched.sort(key=lambda t: t[0] if order is None else order(t[0]))
+    fin = [(_finished(ra), _finished(rb)) for _, ra, rb in matched]
+    counts = {"matched": len(matched), "finished_a": sum(fa for fa, _ in fin), "finished_b": sum(fb for _, fb in fin),
+              "finished_both": sum(fa and fb for fa, fb in fin)}
+    chosen = [m for m, (fa, fb) in zip(matched, fin, strict=True) if fa and fb] if both_finished else matched
+    keys = tuple(k for k, _, _ in chosen)
+    raised = np.array([bool(ra.get("error") or rb.get("error")) for _, ra, rb in chosen], dtype=bool)
+    a = np.array([_value(ra, metric) for _, ra, _ in chosen], dtype=float)
+    b = np.array([_value(rb, metric) for _, _, rb in chosen], dtype=float)
+    a[raised] = b[raised] = math.nan  # pairwise deletion: a pair with a run that raised has no values
+    if unit == "run":
+        return Pairs(keys, a, b, **counts)
+    groups: dict[int | str, list[int]] = {}
+    for i, (_, ra, _) in enumerate(chosen):
+        groups.setdefault(operator_id(ra["operator"]), []).append(i)
+    ops = sorted(groups, key=operator_sort_key)
+    mean_a, mean_b = [], []
+    for op in ops:
+        both = [i for i in groups[op] if math.isfinite(a[i]) and math.isfinite(b[i])]
+        mean_a.append(float(np.mean(a[both])) if both else math.nan)
+        mean_b.append(float(np.mean(b[both])) if both else math.nan)
+    return Pairs(tuple(ops), np.array(mean_a, dtype=float), np.array(mean_b, dtype=float), **counts)
+
+
+def count_signs(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray,
+                tie: float = 0.0) -> tuple[int, int, int]:
+    """Pairs where ``b`` is below, level with or above ``a``: ``(b - a <= -tie, |b - a| < tie, b - a >= tie)``.
+
+    With ``tie = 0`` only an equal pair is level. A pair with a NaN counts in none of the three.
+
+    Args:
+        a: Baseline values.
+        b: Compared values, same pairing.
+        tie: Half-width of the band counted level, in the metric's units (>= 0).
+
+    Returns:
+        ``(lower, level, higher)``.
+
+    Raises:
+        ValueError: ``tie`` negative or NaN, or ``a`` and ``b`` differ in shape.
+    """
+    if not tie >= 0.0:
+        raise ValueError(f"tie must be >= 0, got {tie}")
+    xa, xb = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if xa.shape != xb.shape:
+        raise ValueError(f"paired samples differ in shape: {xa.shape=} but {xb.shape=}")
+    d = xb - xa
+    level = (np.abs(d) < tie) | (d == 0.0)
+    return int(np.sum((d < 0.0) & ~level)), int(np.sum(level)), int(np.sum((d > 0.0) & ~level))
+
+
+def with_holm(tests: Sequence[Mapping[str, Any]], p: str = "p", out: str = "p_holm") -> list[dict[str, Any]]:
+    """A table of tests with Holm's adjusted p (:func:`holm` over the whole table) added under ``out``.
+
+    Args:
+        tests: One dict per test, its p-value under ``p`` (NaN: no test; it stays NaN and does not count).
+        p: The p-value's key.
+        out: The adjusted p-value's key.
+
+    Returns:
+        New dicts, in the same order.
+    """
+    return [{**t, out: ph} for t, ph in zip(tests, holm([t[p] for t in tests]), strict=True)]
+
+
 #: Resamples of every bootstrap interval (percentile method, 95 %).
 BOOTSTRAP_RESAMPLES: int = 2000
 
@@ -380,17 +561,11 @@ def _paper_table() -> tuple[PaperHypothesis, ...]:
 PAPER_HYPOTHESES: tuple[PaperHypothesis, ...] = _paper_table()
 
 
-def _rows_by_operator(
+def _runs_of(
     rows: Iterable[Mapping[str, Any]], study: str, scenario: str | None, condition: str, controller: str
-) -> dict[int | str, Mapping[str, Any]]:
-    out: dict[int | str, Mapping[str, Any]] = {}
-    for r in rows:
-        if r["study"] != study or r["condition"] != condition or r["controller"] != controller:
-            continue
-        if scenario is not None and r["scenario"] != scenario:
-            continue
-        out[operator_id(r["operator"])] = r
-    return out
+) -> list[Mapping[str, Any]]:
+    return [r for r in rows if r["study"] == study and r["condition"] == condition and r["controller"] == controller
+            and (scenario is None or r["scenario"] == scenario)]
 
 
 def _controller_of(condition_is_manual: bool, controller: str) -> str:
@@ -424,7 +599,7 @@ def hypothesis_pairs(
 
     Returns:
         ``(operators, a, b, counts)``: the operators run in both conditions (after the
-        selection), baseline and condition values (NaN for a run that raised), and counts
+        selection), baseline and condition values (NaN on both sides where a run raised), and counts
         ``{"operators_both", "finished_baseline", "finished_condition", "finished_both"}`` over
         the operators run in both conditions before the selection.
 
@@ -434,20 +609,17 @@ def hypothesis_pairs(
     if pairs not in (PAIRS_ALL, PAIRS_FINISHED):
         raise ValueError(f"unknown pairs selection {pairs!r}; choose {PAIRS_ALL!r} or {PAIRS_FINISHED!r}")
     ctrl_a = _controller_of(h.baseline == "manual", controller)
-    ra = _rows_by_operator(rows, h.study, h.scenario, h.baseline, ctrl_a)
-    rb = _rows_by_operator(rows, h.study, h.scenario, h.condition, controller)
-    both = sorted(set(ra) & set(rb), key=operator_sort_key)
-    fin_a = {o for o in both if bool(ra[o]["success"]) and not ra[o].get("error")}
-    fin_b = {o for o in both if bool(rb[o]["success"]) and not rb[o].get("error")}
+    p = pair_runs(_runs_of(rows, h.study, h.scenario, h.baseline, ctrl_a),
+                  _runs_of(rows, h.study, h.scenario, h.condition, controller),
+                  key=lambda r: operator_id(r["operator"]), metric=h.metric, order=operator_sort_key,
+                  both_finished=pairs == PAIRS_FINISHED)
     counts = {
-        "operators_both": len(both),
-        "finished_baseline": len(fin_a),
-        "finished_condition": len(fin_b),
-        "finished_both": len(fin_a & fin_b),
+        "operators_both": p.matched,
+        "finished_baseline": p.finished_a,
+        "finished_condition": p.finished_b,
+        "finished_both": p.finished_both,
     }
-    ops = both if pairs == PAIRS_ALL else [o for o in both if o in fin_a and o in fin_b]
-    a = np.array([_value(ra[o], h.metric) for o in ops], dtype=float)
-    b = np.array([_value(rb[o], h.metric) for o in ops], dtype=float)
+    ops, a, b = list(p.keys), p.a, p.b
     return ops, a, b, counts
 
 
@@ -522,16 +694,6 @@ def paper_hypotheses(
 POOLED_SCOPE: str = "pooled"
 
 
-def _value(row: Mapping[str, Any], metric: str) -> float:
-    """A run's metric as a float; NaN for a run that raised (pairwise deletion, also for ``success``)."""
-    if row.get("error"):
-        return math.nan
-    try:
-        return float(row[metric])
-    except (TypeError, ValueError):
-        return math.nan
-
-
 def controller_comparisons(
     rows: Sequence[Mapping[str, Any]],
     study: str,
@@ -563,30 +725,30 @@ def controller_comparisons(
     """
     from .design import VALIDATION_CONDITIONS
 
-    units: dict[str, dict[tuple[int | str, str, int], Mapping[str, Any]]] = {}
+    runs: dict[str, list[Mapping[str, Any]]] = {}
     for r in rows:
         if r["study"] == study and r["controller"] != "manual":
-            units.setdefault(r["controller"], {})[(operator_id(r["operator"]), str(r["condition"]), int(r["seed"]))] = r
+            runs.setdefault(r["controller"], []).append(r)
     out: list[dict[str, Any]] = []
-    if baseline not in units:
+    if baseline not in runs:
         return out
     known = [c.name for c in VALIDATION_CONDITIONS]
+
+    def key(r: Mapping[str, Any]) -> tuple[int | str, str, int]:
+        return (operator_id(r["operator"]), str(r["condition"]), int(r["seed"]))
+
+    def order(k: tuple[int | str, str, int]) -> tuple[Any, ...]:
+        return (operator_sort_key(k[0]), *k[1:])
+
     for other in others:
-        if other not in units:
+        if other not in runs:
             continue
-        keys = sorted(set(units[baseline]) & set(units[other]), key=lambda k: (operator_sort_key(k[0]), *k[1:]))
-        present = {k[1] for k in keys}
-        conditions = [c for c in known if c in present] + sorted(present - set(known))
-        operators = sorted({k[0] for k in keys}, key=operator_sort_key)
         for metric in metrics:
-            a = {k: _value(units[baseline][k], metric) for k in keys}
-            b = {k: _value(units[other][k], metric) for k in keys}
+            by_run = pair_runs(runs[baseline], runs[other], key, metric, order=order)
+            pooled = pair_runs(runs[baseline], runs[other], key, metric, order=order, unit="operator")
+            present = {k[1] for k in by_run.keys}
+            conditions = [c for c in known if c in present] + sorted(present - set(known))
             head = {"study": study, "baseline": baseline, "other": other, "metric": metric}
-            mean_a, mean_b = [], []
-            for op in operators:
-                both = [k for k in keys if k[0] == op and math.isfinite(a[k]) and math.isfinite(b[k])]
-                mean_a.append(float(np.mean([a[k] for k in both])) if both else math.nan)
-                mean_b.append(float(np.mean([b[k] for k in both])) if both else math.nan)
             label = f"{study}|{baseline}|{other}|{metric}"
             out.append(
                 {
@@ -594,24 +756,22 @@ def controller_comparisons(
                     "scope": POOLED_SCOPE,
                     "unit": "operator (mean over conditions)",
                     "n_conditions": len(conditions),
-                    **paired_test(mean_a, mean_b).to_dict(),
+                    **pooled.test().to_dict(),
                     "median_diff_ci95": list(
-                        bootstrap_median_ci(np.subtract(mean_b, mean_a), stable_seed(label, POOLED_SCOPE, replicate))
+                        bootstrap_median_ci(pooled.b - pooled.a, stable_seed(label, POOLED_SCOPE, replicate))
                     ),
                 }
             )
             for cond in conditions:
-                ks = [k for k in keys if k[1] == cond]
-                xa, xb = np.array([a[k] for k in ks]), np.array([b[k] for k in ks])
-                res = paired_test(xa, xb)
-                ci = bootstrap_median_ci(xb - xa, stable_seed(label, cond, replicate))
+                sel = by_run.where([k[1] == cond for k in by_run.keys])
+                ci = bootstrap_median_ci(sel.b - sel.a, stable_seed(label, cond, replicate))
                 out.append(
                     {
                         **head,
                         "scope": cond,
                         "unit": "operator",
                         "n_conditions": 1,
-                        **res.to_dict(),
+                        **sel.test().to_dict(),
                         "median_diff_ci95": list(ci),
                     }
                 )

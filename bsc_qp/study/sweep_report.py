@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .stats import SWEEP_STATISTICS, holm, paired_test, summarise
+from .stats import SWEEP_STATISTICS, count_signs, pair_runs, summarise, with_holm
 from .store import write_bytes_atomic, write_json_atomic
 from .tables import fmt, table
 
@@ -63,44 +63,46 @@ def _value(row: Row, metric: str) -> float:
     return float(v) if v is not None else math.nan
 
 
+def _cell_run(r: Row) -> tuple[Any, ...]:
+    """A run's place in its scenario's grid: the pair key of :func:`paired_table`."""
+    return (r["condition"], r["operator"], r["replicate"])
+
+
 def paired_table(rows: Sequence[Row], scenarios: Sequence[str], controllers: Sequence[str], reference: str = "qp",
                  metrics: Iterable[str] | None = None) -> list[dict[str, Any]]:
     """``reference`` against every other controller, per scenario and metric (Holm over the whole table).
 
-    Pairs are runs of the same (scenario, condition, operator, replicate); runs that raised are left out.
-    The ``qp_*`` fields hold the reference controller's numbers (named for the benchmark's default).
+    Pairs are runs of the same (scenario, condition, operator, replicate) (:func:`bsc_qp.study.stats.pair_runs`);
+    runs that raised are left out. The ``qp_*`` fields hold the reference controller's numbers (named for the
+    benchmark's default).
     """
     chosen = set(metrics) if metrics is not None else {m for m, _, _ in PAIRED}
-    by_key = {(r["scenario"], r["condition"], r["operator"], r["replicate"], r["controller"]): r
-              for r in rows if not r["error"]}
+    runs: dict[tuple[str, str], list[Row]] = {}
+    for r in rows:
+        runs.setdefault((r["scenario"], r["controller"]), []).append(r)
     out: list[dict[str, Any]] = []
     for sc in scenarios:
-        keys = sorted({k[1:4] for k in by_key if k[0] == sc and k[4] == reference})
+        ref_runs = runs.get((sc, reference), [])
         for other in controllers:
             if other == reference:
                 continue
-            pairs = [(by_key[(sc, *k, reference)], by_key[(sc, *k, other)]) for k in keys
-                     if (sc, *k, other) in by_key]
             for metric, which, lower_better in PAIRED:
                 if metric not in chosen:
                     continue
-                sel = pairs if which == "all" else [(a, b) for a, b in pairs if a["success"] and b["success"]]
-                a = [_value(x, metric) for x, _ in sel]
-                b = [_value(y, metric) for _, y in sel]
-                res = paired_test(a, b)  # differences other - reference
-                wins = sum(1 for x, y in zip(a, b, strict=True) if (x < y if lower_better else x > y))
-                losses = sum(1 for x, y in zip(a, b, strict=True) if (x > y if lower_better else x < y))
+                p = pair_runs(ref_runs, runs.get((sc, other), []), _cell_run, metric,
+                              both_finished=which != "all")
+                res = p.test()  # differences other - reference
+                lower, _, higher = count_signs(p.a, p.b)
+                wins, losses = (higher, lower) if lower_better else (lower, higher)
                 out.append({"scenario": sc, "baseline": other, "metric": metric, "pairs": which,
                             "n": res.n, "qp_median": res.median_a, "baseline_median": res.median_b,
-                            "qp_mean": _mean(a), "baseline_mean": _mean(b),
+                            "qp_mean": _mean(p.a), "baseline_mean": _mean(p.b),
                             "median_diff_baseline_minus_qp": res.median_diff, "p": res.p_value,
                             "qp_better": wins, "qp_worse": losses})
-    for r, ph in zip(out, holm([r["p"] for r in out]), strict=True):
-        r["p_holm"] = ph
-    return out
+    return with_holm(out)
 
 
-def _mean(values: Sequence[float]) -> float:
+def _mean(values: Sequence[float] | np.ndarray) -> float:
     """Mean of the finite values; NaN without any."""
     v = np.asarray(values, dtype=float)
     v = v[np.isfinite(v)]
