@@ -8,6 +8,7 @@ import dataclasses
 import json
 import math
 import shlex
+import statistics
 from pathlib import Path
 
 import pytest
@@ -347,3 +348,33 @@ def test_a_study_records_its_environment_and_a_rerun_in_it_is_bit_identical(tmp_
     execute_runs(specs, again, save_paths=False)
     n, inexact = _compare(read_rows(again / "runs.csv"), first)
     assert n > 0 and inexact == 0
+
+
+def test_the_sweep_report_of_a_study_file_has_its_manual_runs_and_named_conditions(tmp_path) -> None:
+    """A study-shaped sweep's report: the manual runs in every table (paired with qp as one pair per operator, the
+    mean of its qp runs against its manual run), a per-cell line per named condition, the conditions in the
+    header."""
+    sweep = load_sweep(shipped_study("validation"), n_operators=3, controllers=["qp", "linear"])
+    summary = run_sweep(sweep, tmp_path / "v", episode_fn=fake_episode, operators_fn=fake_operators, figures=False)
+    rows = read_rows(tmp_path / "v" / "runs.csv")
+    assert summary["n_runs"] == len(rows) == 3 * (1 + 7 * 2)
+    pooled = {d["controller"]: d["n"] for d in summary["pooled"]}
+    assert pooled == {"manual": 3, "qp": 21, "linear": 21}
+    cells = {(d["controller"], d["condition"]): d["n"] for d in summary["cells"]}
+    assert cells[("manual", "manual")] == 3 and cells[("qp", "delay_1.0")] == 3 and len(cells) == 1 + 7 * 2
+    vs_manual = [d for d in summary["paired"] if d["baseline"] == "manual" and d["metric"] == "time_s"]
+    assert len(vs_manual) == 1 and vs_manual[0]["n"] <= 3 and "operator means" in vs_manual[0]["pairs"]
+    by_op: dict[int, list[float]] = {}
+    for r in rows:
+        if r["controller"] == "qp" and r["success"]:
+            by_op.setdefault(r["operator"], []).append(r["time_s"])
+    manual = {r["operator"]: r["time_s"] for r in rows if r["controller"] == "manual" and r["success"]}
+    both = sorted(set(by_op) & set(manual))
+    qp_means = [sum(v) / len(v) for op, v in sorted(by_op.items()) if op in both]
+    assert vs_manual[0]["n"] == len(both)
+    assert vs_manual[0]["n"] >= 2 and math.isclose(vs_manual[0]["qp_median"], statistics.median(qp_means),
+                                                    rel_tol=1e-12)
+    text = (tmp_path / "v" / "validation.md").read_text()
+    assert ("conditions `manual` (manual, no delay, no drift), `bsc` (no delay, no drift), `delay_0.5` (delay 0.5 s)"
+            in text)
+    assert "| doorway | manual | manual |" in text and "| doorway | qp | drift_0.3 |" in text

@@ -247,13 +247,14 @@ def _timeline(axes: Sequence[Any], record: Any) -> None:
 
 
 def describe_disturbance(d: Any) -> str:
-    """The faults of a :class:`~bsc_qp.sim.disturbances.Disturbance` in a few words (only those present)."""
+    """The faults of a :class:`~bsc_qp.sim.disturbances.Disturbance` (or a study's
+    :class:`~bsc_qp.study.design.Condition`) in a few words (only those present)."""
     parts = []
     if d.delay_range_s is not None:
         parts.append(f"delay {d.delay_range_s[0]:g}-{d.delay_range_s[1]:g} s")
     elif d.delay_s:
         parts.append(f"delay {d.delay_s:g} s")
-    if d.jitter_s:
+    if getattr(d, "jitter_s", 0.0):
         parts.append(f"jitter {d.jitter_s:g} s")
     if d.visual_delay_range_s is not None:
         parts.append(f"visual delay {d.visual_delay_range_s[0]:g}-{d.visual_delay_range_s[1]:g} s")
@@ -261,7 +262,7 @@ def describe_disturbance(d: Any) -> str:
         parts.append(f"visual delay {d.visual_delay_s:g} s")
     if d.drift_rad_per_s:
         parts.append(f"drift {d.drift_rad_per_s:g} rad/s ({getattr(d, 'drift_model', 'frame-rotation')})")
-    if d.yaw_bias_rad_per_s:
+    if getattr(d, "yaw_bias_rad_per_s", 0.0):
         parts.append(f"yaw bias {d.yaw_bias_rad_per_s:g} rad/s")
     return ", ".join(parts) or "no delay, no drift"
 

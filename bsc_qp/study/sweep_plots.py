@@ -44,7 +44,7 @@ def box_png(sweep: Sweep, rows: Sequence[Row], path: Path) -> bool:
     for j, sc in enumerate(labels):
         for i, m in enumerate(metrics):
             data, names = [], []
-            for ctrl in sweep.controllers:
+            for ctrl in sweep.run_controllers:
                 v = _values([r for r in rows if r["scenario"] == sc and r["controller"] == ctrl], m)
                 if v:
                     data.append(v)
@@ -124,7 +124,7 @@ def clearance_png(sweep: Sweep, rows: Sequence[Row], path: Path) -> bool:
     plt = _plt()
     fig, axes = plt.subplots(1, len(panels), figsize=(3.6 * len(panels), 3.4), squeeze=False, sharey=True)
     for ax, sc in zip(axes[0], panels, strict=True):
-        for ctrl in sweep.controllers:
+        for ctrl in sweep.run_controllers:
             v = np.sort(_values([r for r in rows if r["controller"] == ctrl and sc in ("all", r["scenario"])],
                                 "min_clearance_m"))
             if v.size:

@@ -35,6 +35,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..sim.plotting import describe_disturbance
 from .stats import SWEEP_STATISTICS, count_signs, pair_runs, summarise, with_holm
 from .store import write_bytes_atomic, write_json_atomic
 from .tables import fmt, table
@@ -68,13 +69,19 @@ def _cell_run(r: Row) -> tuple[Any, ...]:
     return (r["condition"], r["operator"], r["replicate"])
 
 
+def _operator_run(r: Row) -> tuple[Any, ...]:
+    """The pair key of a study's manual run: its operator and replicate."""
+    return (r["operator"], r["replicate"])
+
+
 def paired_table(rows: Sequence[Row], scenarios: Sequence[str], controllers: Sequence[str], reference: str = "qp",
                  metrics: Iterable[str] | None = None) -> list[dict[str, Any]]:
     """``reference`` against every other controller, per scenario and metric (Holm over the whole table).
 
     Pairs are runs of the same (scenario, condition, operator, replicate) (:func:`bsc_qp.study.stats.pair_runs`);
-    runs that raised are left out. The ``qp_*`` fields hold the reference controller's numbers (named for the
-    benchmark's default).
+    runs that raised are left out. Against a study's ``manual`` condition (run once per operator) a pair is an
+    operator: the mean of its reference runs against its manual run. The ``qp_*`` fields hold the reference
+    controller's numbers (named for the benchmark's default).
     """
     chosen = set(metrics) if metrics is not None else {m for m, _, _ in PAIRED}
     runs: dict[tuple[str, str], list[Row]] = {}
@@ -89,12 +96,20 @@ def paired_table(rows: Sequence[Row], scenarios: Sequence[str], controllers: Seq
             for metric, which, lower_better in PAIRED:
                 if metric not in chosen:
                     continue
-                p = pair_runs(ref_runs, runs.get((sc, other), []), _cell_run, metric,
-                              both_finished=which != "all")
+                other_runs = runs.get((sc, other), [])
+                per_operator = bool(other_runs) and all(r["condition"] == "manual" for r in other_runs)
+                if per_operator:
+                    # a study's manual condition runs once per operator: each reference run pairs with its
+                    # operator's manual run, one pair per operator (the means over its conditions)
+                    p = pair_runs(ref_runs, other_runs, _cell_run, metric, match=_operator_run,
+                                  both_finished=which != "all", unit="operator")
+                else:
+                    p = pair_runs(ref_runs, other_runs, _cell_run, metric, both_finished=which != "all")
                 res = p.test()  # differences other - reference
                 lower, _, higher = count_signs(p.a, p.b)
                 wins, losses = (higher, lower) if lower_better else (lower, higher)
-                out.append({"scenario": sc, "baseline": other, "metric": metric, "pairs": which,
+                out.append({"scenario": sc, "baseline": other, "metric": metric,
+                            "pairs": f"{which} (operator means)" if per_operator else which,
                             "n": res.n, "qp_median": res.median_a, "baseline_median": res.median_b,
                             "qp_mean": _mean(p.a), "baseline_mean": _mean(p.b),
                             "median_diff_baseline_minus_qp": res.median_diff, "p": res.p_value,
@@ -127,11 +142,22 @@ def _cells(sweep: Sweep, rows: Sequence[Row]) -> tuple[list[dict[str, Any]], lis
         groups.setdefault((r["scenario"], r["controller"]), []).append(r)
         groups.setdefault((r["scenario"], r["controller"], r["drift_model"], r["delay_s"], r["visual_delay_s"],
                            r["drift_rad_per_s"]), []).append(r)
+        groups.setdefault((r["scenario"], r["controller"], r["condition"]), []).append(r)
     pooled, cells = [], []
     for sc in sweep.labels:
-        for ctrl in sweep.controllers:
+        for ctrl in sweep.run_controllers:
             if (sc, ctrl) in groups:
                 pooled.append({"scenario": sc, "controller": ctrl, **aggregate(groups[(sc, ctrl)])})
+            if sweep.conditions:  # named conditions: a cell is one (its runs' name may carry the scenario's)
+                for label, c in sweep.cells:
+                    sel = groups.get((sc, ctrl, c.name)) if label == sc else None
+                    if sel:
+                        cells.append({"scenario": sc, "controller": ctrl, "condition": c.name,
+                                      "drift_model": c.drift_model, "delay_s": c.delay_s,
+                                      "delay_range_s": list(c.delay_range_s) if c.delay_range_s else None,
+                                      "visual_delay_s": c.visual_delay_s, "drift_rad_per_s": c.drift_rad_per_s,
+                                      **aggregate(sel)})
+                continue
             for model in sweep.drift_models:
                 for delay in sweep.delays_s:
                     for vis in sweep.visual_delays_s:
@@ -148,7 +174,7 @@ def clearance_quantiles(sweep: Sweep, rows: Sequence[Row]) -> list[dict[str, Any
     """Minimum-clearance quantiles per (scenario or ``all``, controller) [m]."""
     out = []
     for sc in [*sweep.labels, "all"]:
-        for ctrl in sweep.controllers:
+        for ctrl in sweep.run_controllers:
             v = _finite([r for r in rows if r["controller"] == ctrl and sc in ("all", r["scenario"])],
                         "min_clearance_m")
             if v.size:
@@ -173,7 +199,10 @@ def _agg_cells(d: Mapping[str, Any]) -> list[str]:
 
 
 def _cell_label(d: Mapping[str, Any]) -> list[str]:
-    return [d["drift_model"], f"{d['delay_s']:g}", f"{d['visual_delay_s']:g}", f"{d['drift_rad_per_s']:g}"]
+    rng = d.get("delay_range_s")
+    delay = f"{rng[0]:g}-{rng[1]:g}" if rng else f"{d['delay_s']:g}"
+    return [*([d["condition"]] if "condition" in d else []), d["drift_model"], delay, f"{d['visual_delay_s']:g}",
+            f"{d['drift_rad_per_s']:g}"]
 
 
 def _paired_section(paired: Sequence[Mapping[str, Any]], ref: str) -> list[str]:
@@ -199,6 +228,18 @@ def _faults_section(sweep: Sweep, cells: Sequence[Mapping[str, Any]]) -> list[st
     by = {(c["scenario"], c["drift_model"], c["delay_s"], c["visual_delay_s"], c["drift_rad_per_s"],
            c["controller"]): c for c in cells}
     body = []
+    if sweep.conditions:  # one line per named condition, a column per controller
+        named = {(c["scenario"], c["condition"], c["controller"]): c for c in cells}
+        for label, cond in sweep.cells:
+            line = [label, cond.name]
+            for ctrl in sweep.run_controllers:
+                c = named.get((label, cond.name, ctrl))
+                line.append("-" if c is None else
+                            f"{fmt(c['robot_at_fault_collisions_mean'])} ({c['robot_at_fault_runs']}/{c['n']})")
+            body.append(line)
+        return ["## Robot-at-fault collisions per cell", "",
+                "Mean robot-at-fault collisions per episode, and (episodes with at least one / episodes).", "",
+                *table(["scenario", "condition", *sweep.run_controllers], body), ""]
     for sc in sweep.labels:
         for model in sweep.drift_models:
             for delay in sweep.delays_s:
@@ -230,15 +271,17 @@ def _markdown(sweep: Sweep, summary: Mapping[str, Any], command: str) -> str:
     rep = sweep.report
     n_planned = summary["n_planned"]
     wall = summary["wall_s"]
-    grid = (f"scenarios {', '.join(sweep.labels)}; controllers {', '.join(sweep.controllers)}; delay "
+    grid = _conditions_text(sweep) if sweep.conditions else (
+            f"scenarios {', '.join(sweep.labels)}; controllers {', '.join(sweep.controllers)}; delay "
             f"{{{', '.join(f'{x:g}' for x in sweep.delays_s)}}} s; visual delay "
             f"{{{', '.join(f'{x:g}' for x in sweep.visual_delays_s)}}} s; drift "
             f"{{{', '.join(f'{x:g}' for x in sweep.drifts_rad_per_s)}}} rad/s; drift model(s) "
             f"{', '.join(sweep.drift_models)}")
+    seeds = "seed(s) per cell" if not sweep.operator_scenarios else "operator(s), each in its group's scenario"
     md = [
         f"# {rep.title}", "",
         *([sweep.description, ""] if sweep.description else []),
-        f"{summary['n_runs']} of {n_planned} episodes; {grid}; {len(sweep.operators)} seed(s) per cell (operators "
+        f"{summary['n_runs']} of {n_planned} episodes; {grid}; {len(sweep.operators)} {seeds} (operators "
         f"{_ranges(sweep.operators)} of `sample_operators({sweep.n_population}, {sweep.seed_base})` with run-to-run "
         f"variability), {sweep.replicates} replicate(s)"
         + (f"; this run executed {summary['counts'].get('done', 0)} of them in {wall:.0f} s wall "
@@ -264,12 +307,25 @@ def _markdown(sweep: Sweep, summary: Mapping[str, Any], command: str) -> str:
     if "clearance" in rep.tables:
         md += _clearance_section(summary["clearance"])
     if "cells" in rep.tables:
-        head = ["scenario", "controller", "drift model", "delay [s]", "visual delay [s]", "drift [rad/s]", *_HEAD]
+        head = ["scenario", "controller", *(["condition"] if sweep.conditions else []), "drift model", "delay [s]",
+                "visual delay [s]", "drift [rad/s]", *_HEAD]
         md += ["## Per cell", "",
                *table(head, [[d["scenario"], d["controller"], *_cell_label(d), *_agg_cells(d)]
                              for d in summary["cells"]]), ""]
     md += [f"![{p}]({rep.stem}_{p}.png)" for p in summary["figures"]]
     return "\n".join(md) + "\n"
+
+
+def _conditions_text(sweep: Sweep) -> str:
+    """The header's grid of a sweep with named conditions: scenarios, every controller, each condition's values."""
+    def one(c: Any) -> str:
+        faults = describe_disturbance(c)
+        return f"`{c.name}` ({'manual, ' if c.manual else ''}{faults})"
+
+    session = "; a shuffled session order per operator" if sweep.session == "shuffled" else ""
+    manual = " (`manual` only in its manual condition)" if any(c.manual for c in sweep.conditions) else ""
+    return (f"scenarios {', '.join(sweep.labels)}; controllers {', '.join(sweep.run_controllers)}{manual}; "
+            f"conditions {', '.join(one(c) for c in sweep.conditions)}{session}")
 
 
 def _ranges(values: Sequence[int]) -> str:
@@ -313,7 +369,7 @@ def write_sweep_report(sweep: Sweep, rows: Sequence[Row], out_dir: Path, *, wall
     """
     rep = sweep.report
     pooled, cells = _cells(sweep, rows)
-    paired = (paired_table(rows, sweep.labels, sweep.controllers, rep.reference, rep.paired)
+    paired = (paired_table(rows, sweep.labels, sweep.run_controllers, rep.reference, rep.paired)
               if "paired" in rep.tables and rep.paired else [])
     rate = n_done / wall_s if wall_s and n_done else None
     summary: dict[str, Any] = {
