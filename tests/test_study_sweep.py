@@ -354,3 +354,44 @@ def test_two_panel_faults_heat_map_keeps_its_colour_bar(tmp_path, monkeypatch) -
     ((label, box, (width, height)),) = saved
     assert label == "collisions / episode"
     assert box.x1 <= width and box.y1 <= height and box.x0 >= 0 and box.y0 >= 0, (box, width, height)
+
+
+def _time_sweep_module():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("time_sweep", ROOT / "benchmarks" / "time_sweep.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_sweep_timing_compares_rows_column_by_column(tmp_path) -> None:
+    """benchmarks/time_sweep.py: the same rows in another order are identical; one changed digit, a missing run
+    or a new column is seen (a new column is not compared, the others are)."""
+    mod = _time_sweep_module()
+    key = ",".join(mod.KEY)
+    rows = [f"doorway,c{i},qp,{i},0,{i},gyro-bias" for i in range(3)]
+    old = tmp_path / "old.csv"
+    old.write_text(f"{key},time_s,wall_s\n" + "".join(f"{r},12.5{i},0.{i}\n" for i, r in enumerate(rows)))
+    same = tmp_path / "same.csv"
+    same.write_text(f"{key},wall_s,time_s,extra\n" + "".join(
+        f"{r},9.{i},12.5{i},x\n" for i, r in reversed(list(enumerate(rows)))))
+    result = mod.compare_rows(same, old)
+    assert result["identical"] and result["columns_compared"] == len(mod.KEY) + 1
+    changed = tmp_path / "changed.csv"
+    changed.write_text(same.read_text().replace("12.51,", "12.5100000001,"))
+    assert mod.compare_rows(changed, old)["differing_columns"] == {"time_s": 1}
+    fewer = tmp_path / "fewer.csv"
+    fewer.write_text("\n".join(same.read_text().splitlines()[:-1]) + "\n")
+    assert not mod.compare_rows(fewer, old)["same_runs"] and not mod.compare_rows(fewer, old)["identical"]
+
+
+def test_committed_sweep_timing_is_the_whole_held_out_sweep() -> None:
+    """benchmarks/results/sweep_timing.json times every episode of safety_heldout.json, none raised, and its rows
+    equal the committed run of that sweep (the speed-ups of issue 19 changed no result)."""
+    data = json.loads((ROOT / "benchmarks" / "results" / "sweep_timing.json").read_text())
+    planned = load_sweep(ROOT / "benchmarks" / "sweeps" / "safety_heldout.json").n_runs
+    assert data["episodes"] == planned and data["errors"] == 0
+    assert data["comparison"]["identical"] and data["comparison"]["runs_compared"] == planned
+    assert data["command"].startswith("python benchmarks/time_sweep.py")

@@ -357,9 +357,33 @@ def _batch() -> list[str]:
                           f"{_range(sorted(loads), '.1f')} (start, end) on the 2-core machine.")
 
 
+def _sweep_timing() -> list[str]:
+    """``sweep_timing.json``: one whole sweep's wall time with the machine's load, and whether its rows equal the
+    committed run of the same sweep (made by the code before the speed-ups)."""
+    rel = "sweep_timing.json"
+    data, command = _load(rel)
+    out = ["| sweep | jobs | episodes (raised) | wall [min] | episodes / s | 1-min load before / after |",
+           "|---|---|---|---|---|---|",
+           f"| `{data['sweep_command']}` | {data['sweep_command'].split('--jobs ')[1].split()[0]} | "
+           f"{data['episodes']} ({data['errors']}) | {_f(data['wall_min'])} | {_f(data['episodes_per_s'], '.2f')} | "
+           f"{_f(data['load_1min_before'], '.2f')} / {_f(data['load_1min_after'], '.2f')} |"]
+    c = data.get("comparison")
+    if c:
+        same = ("identical" if c["identical"] else
+                f"differ in {', '.join(c['differing_columns']) or 'the set of runs'}")
+        out += ["", "| compared with | its wall [min] | its episodes executed | speed-up per episode | rows |",
+                "|---|---|---|---|---|",
+                f"| `{c['compare_dir']}` | {_f(c.get('its_wall_s', float('nan')) / 60.0)} | "
+                f"{c.get('its_episodes_executed', '-')} | {_f(c.get('speedup_per_episode'), '.2f')} | {same} "
+                f"({c['columns_compared']} columns of {c['runs_compared']} runs) |"]
+    return out + _made_by(rel, command, f"One run on the {data['cpu_count']}-CPU machine, not interleaved rounds; the "
+                          "compared run's wall time is its own report's, on a machine whose load it did not record.")
+
+
 #: Marker name -> the generated table (lines) with its "Made by" line.
 TABLES: dict[str, Any] = {
     "batch": _batch,
+    "sweep-timing": _sweep_timing,
     "tick-cost": _tick_cost,
     "osqp": _osqp,
     "drift-estimator-cost": _drift_estimator_cost,
