@@ -24,7 +24,8 @@ second interpreter (e.g. a virtualenv with an older checkout on its path) into t
 Writes ``out/benchmarks/startup.json`` (``--out`` to change; the committed numbers the README quotes are
 ``benchmarks/results/startup.json``) and, with ``--plot``, a bar chart.
 
-    python benchmarks/bench_startup.py [--batches 9] [--compare /path/to/python] [--out FILE] [--plot PNG]
+    python benchmarks/bench_startup.py [--batches 9] [--compare /path/to/python] [--note TEXT] [--out FILE]
+        [--plot PNG]
 """
 
 from __future__ import annotations
@@ -236,11 +237,12 @@ def main() -> int:
     ap.add_argument("--compare", default=None, metavar="PYTHON", help="second interpreter to time alongside")
     ap.add_argument("--out", type=Path, default=OUT / "startup.json", help="JSON result file")
     ap.add_argument("--plot", type=Path, default=None, help="bar chart PNG")
+    ap.add_argument("--note", default=None, help="what the --compare interpreter holds, recorded in the result")
     args = ap.parse_args()
     if args.batches < 1:
         ap.error(f"--batches must be >= 1, got {args.batches}")
     command = "python benchmarks/bench_startup.py " + shlex.join(sys.argv[1:])
-    result = {"command": command, **measure(args.batches, args.compare)}
+    result = {"command": command, **({"note": args.note} if args.note else {}), **measure(args.batches, args.compare)}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")
     for side, cs in result["cases"].items():
