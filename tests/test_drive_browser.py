@@ -184,8 +184,8 @@ def test_done_when_command_held_arrows_drive_and_one_human_row_lands(page: Any, 
                   "--time-limit", "8")
     try:
         _open(page, drive)
+        start = _page_ready(page, drive)  # the page has drawn the ready screen
         assert page.locator("#ready").is_visible() and page.locator("canvas#map").is_visible()
-        start = _page_ready(page, drive)
         assert start["pose"] == {"x": 0.0, "y": 0.0, "theta": 0.0}
         page.keyboard.press("Enter")
         drive.wait(lambda s: s["phase"] == "running")
@@ -294,8 +294,8 @@ def test_killed_server_or_closed_tab_resumes_and_repeats_the_run(page: Any, tmp_
         assert st["run"] == 2 and st["finished_runs"] == 1
         page = context.new_page()
         _open(page, drive)
+        _page_ready(page, drive)  # the page has drawn the ready screen (the note is set with it)
         assert "interrupted" in page.locator("#ready-note").text_content()
-        _page_ready(page, drive)
         page.keyboard.press("Enter")
         drive.wait(lambda s: s["phase"] == "running" and s["t"] > 0.3)
     finally:
