@@ -8,10 +8,16 @@
   :class:`DriftCompensation`, the recipe aid ``+estimator``.
 """
 
-from .compensation import DriftCompensation, PoseFilter
-from .heading_drift import DriftEstimatorConfig, DriftUpdate, HeadingDriftEstimator
-from .odometry import ODOMETRY_MODELS, correct_pose
-from .scan_matcher import MatcherConfig, PreparedScan, ScanMatch, ScanMatcher, clean_points
+from typing import TYPE_CHECKING
+
+from .._lazy import lazy_exports
+
+if TYPE_CHECKING:  # the public names; each is imported on first use (bsc_qp._lazy), so the simulator's drift
+    # models (bsc_qp.sim.disturbances: odometry's names only) do not import the matcher and the filter
+    from .compensation import DriftCompensation, PoseFilter
+    from .heading_drift import DriftEstimatorConfig, DriftUpdate, HeadingDriftEstimator
+    from .odometry import ODOMETRY_MODELS, correct_pose
+    from .scan_matcher import MatcherConfig, PreparedScan, ScanMatch, ScanMatcher, clean_points
 
 __all__ = [
     "DriftCompensation",
@@ -27,3 +33,5 @@ __all__ = [
     "clean_points",
     "correct_pose",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, __file__, globals())
