@@ -81,6 +81,12 @@ def test_demo_writes_a_table_and_pngs(tmp_path, capsys, monkeypatch):
     lines = text.splitlines()
     rows = [ln.split()[0] for ln in lines[2:2 + len(specs)]]
     assert rows == specs, text
+    # the table lines up: every head fits its column (the row lines are as long as the head line), and the
+    # legend explains every abbreviated head
+    assert {len(ln) for ln in lines[1:2 + len(specs)]} == {len(lines[1])}, text
+    legend = text[text.index("columns:"):]
+    for head in lines[1].split()[1:]:
+        assert head in legend, head
     readings = lines[lines.index("readings:") + 1:][:len(specs)]
     for spec, role in DEMO_CONTROLLERS:  # one reading per controller, in the table's order, worded from its metrics
         line = next(ln for ln in readings if ln.strip().startswith(f"{spec}: "))

@@ -37,7 +37,10 @@ DEMO_DISTURBANCE: Mapping[str, float] = {"delay_s": 1.0, "drift_rad_per_s": 0.3}
 DEMO_LEGEND = """\
 columns: success = finished before the time limit; time_s, distance_m = time and path length to the finish;
   collisions / at_fault = contact onsets / those where the robot drove into the contact;
+  person_hits = contact onsets where a person walked into the robot (a head-on contact counts in both);
   min_clear_m = smallest gap between the footprint and any surface [m];
+  r_min_clr_m / p_min_clr_m = the same while the robot / a person closed in (0.3 = never nearer) [m];
+  r_close_s / p_close_s = time closer than 0.05 m while the robot / a person closed in [s];
   mean_alpha = mean agent authority (0 = operator only, 1 = agent only);
   alpha_TV = total variation of alpha (sum of |alpha change| per tick: how often authority moved);
   op_dev = mean gap between the command the operator sent and what the controller received
@@ -45,10 +48,14 @@ columns: success = finished before the time limit; time_s, distance_m = time and
   fallbacks = ticks on which the controller braked instead of blending: for manual these are the
               first {delay:g} s ({ticks} ticks at 20 Hz), before the delayed operator's first command arrives;
   stalled_s = longest stretch in which the robot stayed within 0.1 m for 3 s windows;
-  commanded_stall_s = the same while the operator kept commanding >= 0.1 m/s (a stall the operator did not ask for)."""
+  cmd_stall_s = the same while the operator kept commanding >= 0.1 m/s (a stall the operator did not ask for)."""
 
-_SHORT = {"robot_at_fault_collisions": "at_fault", "alpha_total_variation": "alpha_TV",
-          "operator_deviation": "op_dev", "min_clearance_m": "min_clear_m", "fallback_count": "fallbacks"}
+#: Column heads of the demo table: every metric name fits the 11-character column.
+_SHORT = {"robot_at_fault_collisions": "at_fault", "person_approaching_collisions": "person_hits",
+          "min_clearance_m": "min_clear_m", "robot_approaching_min_clearance_m": "r_min_clr_m",
+          "person_approaching_min_clearance_m": "p_min_clr_m", "robot_approaching_close_s": "r_close_s",
+          "person_approaching_close_s": "p_close_s", "alpha_total_variation": "alpha_TV",
+          "operator_deviation": "op_dev", "fallback_count": "fallbacks", "commanded_stall_s": "cmd_stall_s"}
 
 
 def reading(spec: str, role: str, metrics: Mapping[str, Any]) -> str:
